@@ -1,0 +1,41 @@
+//! The decisions an outside decision maker (an agent) may take each frame.
+
+use serde::{Deserialize, Serialize};
+
+/// Feature-grid cell sizes (level-0 pixels) an agent may choose from, in the
+/// order of the agent's grid-size head.
+pub const GRID_CELL_SIZES: [u16; 5] = [20, 25, 30, 35, 40];
+
+/// Per-frame decisions given to the VO. `None` fields fall back to the VO's
+/// own heuristic for that frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Decisions {
+    /// Insert a keyframe at this frame (`Some(true)`), do not (`Some(false)`),
+    /// or let the heuristic decide (`None`).
+    pub keyframe: Option<bool>,
+    /// Feature-grid cell size in level-0 pixels for detection at this frame;
+    /// `None` keeps the configured default.
+    pub grid_cell_px: Option<u16>,
+}
+
+impl Decisions {
+    /// No decision: the VO's heuristic runs.
+    pub const HEURISTIC: Decisions = Decisions {
+        keyframe: None,
+        grid_cell_px: None,
+    };
+
+    /// Decisions from the agent's two head indices (keyframe head: 0 = no,
+    /// 1 = yes; grid head: index into [`GRID_CELL_SIZES`]). Out-of-range
+    /// indices leave that decision to the heuristic.
+    pub fn from_action_indices(keyframe: usize, grid: usize) -> Decisions {
+        Decisions {
+            keyframe: match keyframe {
+                0 => Some(false),
+                1 => Some(true),
+                _ => None,
+            },
+            grid_cell_px: GRID_CELL_SIZES.get(grid).copied(),
+        }
+    }
+}

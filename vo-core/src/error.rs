@@ -1,0 +1,38 @@
+//! The one error type of `vo-core`.
+
+/// Everything that can go wrong in `vo-core`; input data never panics.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Error {
+    /// Fewer point pairs than the estimator needs, or mismatched lengths.
+    NotEnoughPoints,
+    /// A value that must be finite (pose, point, parameter) is NaN or infinite.
+    NonFinite,
+    /// The input is geometrically degenerate (all points equal, SVD failed).
+    Degenerate,
+    /// Camera parameters are invalid (non-positive focal length, zero size).
+    InvalidCamera,
+    /// An image buffer is smaller than its declared size, or has zero size.
+    InvalidImage,
+    /// The image size differs from the one the VO was configured for, or
+    /// exceeds the compiled capacity.
+    ImageSizeMismatch,
+    /// A configuration value is out of range (e.g. an unknown grid cell size).
+    InvalidConfig,
+}
+
+impl core::fmt::Display for Error {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let s = match self {
+            Error::NotEnoughPoints => "not enough points",
+            Error::NonFinite => "non-finite value",
+            Error::Degenerate => "degenerate geometry",
+            Error::InvalidCamera => "invalid camera parameters",
+            Error::InvalidImage => "invalid image buffer",
+            Error::ImageSizeMismatch => "image size does not match the configured camera",
+            Error::InvalidConfig => "invalid configuration value",
+        };
+        f.write_str(s)
+    }
+}
+
+impl core::error::Error for Error {}
