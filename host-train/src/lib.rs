@@ -5,3 +5,11 @@
 #![forbid(unsafe_code)]
 
 pub mod cli;
+pub mod error;
+#[cfg(test)]
+mod testutil;
+mod textfile;
+pub mod trajectory;
+
+pub use error::{Error, Result};
+pub use trajectory::{Trajectory, TrajectoryFormat};

@@ -1,0 +1,198 @@
+//! The one error type of `host-train`.
+//!
+//! Every variant that comes from a file names the file, and the 1-based line
+//! where there is one, so a bad dataset is reported precisely instead of
+//! panicking somewhere downstream.
+
+use std::path::PathBuf;
+
+/// Result with the `host-train` [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Everything that can go wrong in `host-train`.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file or directory is missing or cannot be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The underlying I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A line or field could not be parsed (not a number, unknown key, ...).
+    #[error("{}:{line}: malformed: {msg}", path.display())]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number (0 when the problem is not tied to one line).
+        line: usize,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A line has the wrong number of columns.
+    #[error("{}:{line}: expected {expected} columns, found {found}", path.display())]
+    ColumnCount {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// Columns the format requires (the minimum, for formats with extra columns).
+        expected: usize,
+        /// Columns found.
+        found: usize,
+    },
+    /// A value is NaN or infinite.
+    #[error("{}:{line}: non-finite value", path.display())]
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+    },
+    /// A quaternion whose norm differs from 1 by more than [`crate::trajectory::QUATERNION_NORM_TOLERANCE`].
+    #[error("{}:{line}: quaternion norm {norm} is not 1", path.display())]
+    NonUnitQuaternion {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// The norm found.
+        norm: f64,
+    },
+    /// A rotation matrix that is not orthonormal with determinant +1.
+    #[error("{}:{line}: rotation matrix is not a rotation", path.display())]
+    NotARotation {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+    },
+    /// A timestamp that is not strictly greater than the one before it.
+    #[error("{}:{line}: timestamp {stamp} does not increase (previous {previous})", path.display())]
+    NonMonotonicTimestamp {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// The previous timestamp (s).
+        previous: f64,
+        /// This timestamp (s).
+        stamp: f64,
+    },
+    /// Two files that must describe the same frames have different lengths.
+    #[error("{}: {found} entries, but {expected} expected ({what})", path.display())]
+    LengthMismatch {
+        /// The file with the unexpected length.
+        path: PathBuf,
+        /// What the length must match.
+        what: String,
+        /// Entries expected.
+        expected: usize,
+        /// Entries found.
+        found: usize,
+    },
+    /// A file or sequence that must hold at least one entry is empty.
+    #[error("{}: empty", path.display())]
+    Empty {
+        /// The file or directory.
+        path: PathBuf,
+    },
+    /// An image could not be decoded.
+    #[error("{}: cannot decode image: {msg}", path.display())]
+    ImageDecode {
+        /// The image file.
+        path: PathBuf,
+        /// The decoder's message.
+        msg: String,
+    },
+    /// An image whose size differs from the camera's.
+    #[error("{}: image is {width}x{height}, camera expects {expected_width}x{expected_height}", path.display())]
+    ImageSize {
+        /// The image file.
+        path: PathBuf,
+        /// Width the camera expects.
+        expected_width: u32,
+        /// Height the camera expects.
+        expected_height: u32,
+        /// Width found.
+        width: u32,
+        /// Height found.
+        height: u32,
+    },
+    /// Camera parameters that `vo_core::Camera::validate` rejects.
+    #[error("{}: invalid camera parameters: {msg}", path.display())]
+    InvalidCamera {
+        /// The calibration file (or sequence directory).
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A directory that matches none of the known dataset layouts.
+    #[error("{}: unknown dataset layout ({msg})", path.display())]
+    UnknownFormat {
+        /// The directory.
+        path: PathBuf,
+        /// What was looked for.
+        msg: String,
+    },
+    /// A frame index past the end of a sequence.
+    #[error("frame {index} out of range (sequence has {len} frames)")]
+    FrameOutOfRange {
+        /// The index asked for.
+        index: usize,
+        /// Frames in the sequence.
+        len: usize,
+    },
+    /// Too few estimated poses could be associated with the ground truth.
+    #[error("only {found} poses associated, at least {needed} needed")]
+    TooFewAssociations {
+        /// Associated pairs found.
+        found: usize,
+        /// Pairs needed.
+        needed: usize,
+    },
+    /// An invalid argument (option value, parameter).
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
+    /// A geometric computation failed in `vo-core` (alignment, ...).
+    #[error("geometry: {0}")]
+    Geometry(#[from] vo_core::Error),
+    /// JSON (de)serialisation failed.
+    #[error("{}: json: {source}", path.display())]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// The serde_json error.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// Drawing or encoding a plot failed.
+    #[error("{}: plot: {msg}", path.display())]
+    Plot {
+        /// The output file.
+        path: PathBuf,
+        /// What failed.
+        msg: String,
+    },
+}
+
+impl Error {
+    /// An [`Error::Io`] for `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// An [`Error::Malformed`] for `path` at `line`.
+    pub fn malformed(path: impl Into<PathBuf>, line: usize, msg: impl Into<String>) -> Self {
+        Error::Malformed {
+            path: path.into(),
+            line,
+            msg: msg.into(),
+        }
+    }
+}
