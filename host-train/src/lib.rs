@@ -5,6 +5,7 @@
 #![forbid(unsafe_code)]
 
 pub mod cli;
+pub mod dataset;
 pub mod error;
 #[cfg(test)]
 mod testutil;
