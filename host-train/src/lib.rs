@@ -7,6 +7,9 @@
 pub mod cli;
 pub mod dataset;
 pub mod error;
+pub mod eval;
+pub mod perturb;
+pub mod plot;
 #[cfg(test)]
 mod testutil;
 mod textfile;

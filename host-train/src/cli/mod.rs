@@ -1,5 +1,9 @@
 //! The `rlvo` command line: one subcommand per module.
 
+pub mod demo;
+pub mod eval;
+pub mod plot;
+
 use clap::{Parser, Subcommand};
 
 /// rlvo: reinforcement-learning-steered monocular visual odometry.
@@ -13,9 +17,23 @@ pub struct Cli {
 
 /// All subcommands.
 #[derive(Subcommand, Debug)]
-pub enum Command {}
+pub enum Command {
+    /// Run the default demo (nothing to download).
+    Demo(demo::DemoArgs),
+    /// Evaluate an estimated trajectory against ground truth (ATE, RPE, drift).
+    Eval(eval::EvalArgs),
+    /// Plot an estimated trajectory against ground truth (top-down PNG).
+    Plot(plot::PlotArgs),
+}
 
 /// Run the parsed command line.
 pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
-    match cli.command {}
+    match cli.command {
+        Command::Demo(a) => demo::run(&a)?,
+        Command::Eval(a) => {
+            eval::run(&a)?;
+        }
+        Command::Plot(a) => plot::run(&a)?,
+    }
+    Ok(())
 }

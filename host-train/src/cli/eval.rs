@@ -1,0 +1,138 @@
+//! `rlvo eval`: ATE / RPE / drift of an estimate against ground truth.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+
+use crate::dataset::Sequence;
+use crate::error::{Error, Result};
+use crate::eval::{
+    evaluate, Alignment, DriftLengths, EvalConfig, EvalReport, DEFAULT_MAX_DIFF, KITTI_STEP,
+};
+use crate::trajectory::{Trajectory, TrajectoryFormat};
+
+/// Arguments of `rlvo eval`.
+#[derive(Args, Debug, Clone)]
+pub struct EvalArgs {
+    /// Ground truth: a trajectory file, or a dataset directory (its
+    /// ground truth at the image times).
+    #[arg(long)]
+    pub gt: PathBuf,
+    /// Estimated trajectory file.
+    #[arg(long)]
+    pub est: PathBuf,
+    /// File format: tum (both TUM), kitti (both KITTI, stamps from
+    /// --gt-times/--est-times or the frame index), euroc (ground truth a
+    /// EuRoC state_groundtruth_estimate0/data.csv, estimate TUM).
+    #[arg(long, default_value = "tum")]
+    pub format: TrajectoryFormat,
+    /// times.txt for a KITTI ground-truth file.
+    #[arg(long)]
+    pub gt_times: Option<PathBuf>,
+    /// times.txt for a KITTI estimate file.
+    #[arg(long)]
+    pub est_times: Option<PathBuf>,
+    /// Alignment of the estimate: sim3, se3 or none.
+    #[arg(long, default_value = "sim3")]
+    pub align: Alignment,
+    /// Maximum timestamp difference for association (s).
+    #[arg(long, default_value_t = DEFAULT_MAX_DIFF)]
+    pub max_diff: f64,
+    /// RPE frame delta.
+    #[arg(long, default_value_t = 1)]
+    pub delta: usize,
+    /// Drift segment lengths in metres, comma separated (default: the KITTI
+    /// lengths 100..800 that fit, else eight round fractions of the path).
+    #[arg(long, value_delimiter = ',')]
+    pub drift_lengths: Option<Vec<f64>>,
+    /// Frames between drift segment starts.
+    #[arg(long, default_value_t = KITTI_STEP)]
+    pub drift_step: usize,
+    /// Write the report as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+impl EvalArgs {
+    /// The evaluator settings these arguments select.
+    pub fn config(&self) -> EvalConfig {
+        EvalConfig {
+            max_diff: self.max_diff,
+            alignment: self.align,
+            rpe_delta: self.delta,
+            drift_lengths: match &self.drift_lengths {
+                Some(v) => DriftLengths::Fixed(v.clone()),
+                None => DriftLengths::Auto,
+            },
+            drift_step: self.drift_step,
+        }
+    }
+}
+
+/// Load a ground-truth trajectory: a dataset directory or a file of `format`.
+pub fn load_ground_truth(
+    path: &Path,
+    format: TrajectoryFormat,
+    times: Option<&Path>,
+) -> Result<Trajectory> {
+    if path.is_dir() {
+        let seq = Sequence::open(path, None)?;
+        let gt = seq.ground_truth_trajectory();
+        if gt.is_empty() {
+            return Err(Error::Empty {
+                path: path.to_path_buf(),
+            });
+        }
+        return Ok(gt);
+    }
+    load_file(path, format, times)
+}
+
+/// Load an estimate: TUM for the `euroc` format (as evo), else `format`.
+pub fn load_estimate(
+    path: &Path,
+    format: TrajectoryFormat,
+    times: Option<&Path>,
+) -> Result<Trajectory> {
+    let format = if format == TrajectoryFormat::Euroc {
+        TrajectoryFormat::Tum
+    } else {
+        format
+    };
+    load_file(path, format, times)
+}
+
+fn load_file(path: &Path, format: TrajectoryFormat, times: Option<&Path>) -> Result<Trajectory> {
+    let t = match format {
+        TrajectoryFormat::Kitti => Trajectory::read_kitti(path, times)?,
+        f => Trajectory::read(path, f)?,
+    };
+    if t.is_empty() {
+        return Err(Error::Empty {
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(t)
+}
+
+/// Evaluate, print the table, write JSON if asked.
+pub fn run(args: &EvalArgs) -> Result<EvalReport> {
+    let gt = load_ground_truth(&args.gt, args.format, args.gt_times.as_deref())?;
+    let est = load_estimate(&args.est, args.format, args.est_times.as_deref())?;
+    let report = evaluate(&gt, &est, &args.config())?;
+    println!("{}", report.table());
+    if let Some(out) = &args.json {
+        write_json(out, &report)?;
+        println!("wrote {}", out.display());
+    }
+    Ok(report)
+}
+
+/// Write a report as pretty JSON.
+pub fn write_json(out: &Path, report: &EvalReport) -> Result<()> {
+    let text = serde_json::to_string_pretty(report).map_err(|source| Error::Json {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    std::fs::write(out, text + "\n").map_err(|e| Error::io(out, e))
+}
