@@ -1,0 +1,208 @@
+//! From logits to [`vo_core::Decisions`]: argmax per head, or sampling with
+//! a caller-supplied random number generator.
+
+use vo_core::Decisions;
+
+use crate::dims::{N_GRID, N_KEYFRAME, N_LOGITS};
+
+/// A source of uniform 32-bit random numbers supplied by the caller.
+pub trait Rng {
+    /// The next uniformly distributed `u32`.
+    fn next_u32(&mut self) -> u32;
+
+    /// A uniform float in `[0, 1)` with 24 random bits.
+    fn next_f32(&mut self) -> f32 {
+        (self.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
+    }
+}
+
+/// PCG32 (XSH-RR, O'Neill 2014): small, seedable, deterministic everywhere.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Pcg32 {
+    state: u64,
+    inc: u64,
+}
+
+impl Pcg32 {
+    /// A generator from a seed and a stream id.
+    pub const fn new(seed: u64, stream: u64) -> Pcg32 {
+        let inc = (stream << 1) | 1;
+        let mut state = 0u64;
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(inc);
+        state = state.wrapping_add(seed);
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(inc);
+        Pcg32 { state, inc }
+    }
+}
+
+impl Rng for Pcg32 {
+    fn next_u32(&mut self) -> u32 {
+        let old = self.state;
+        self.state = old
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(self.inc);
+        let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
+        let rot = (old >> 59) as u32;
+        xorshifted.rotate_right(rot)
+    }
+}
+
+/// Index of the largest value; the first on ties; NaN never wins (an
+/// all-NaN slice gives 0).
+pub fn argmax(values: &[f32]) -> usize {
+    let mut best = 0;
+    let mut best_v = f32::NEG_INFINITY;
+    for (i, &v) in values.iter().enumerate() {
+        if v > best_v {
+            best = i;
+            best_v = v;
+        }
+    }
+    best
+}
+
+/// Samples an index from `softmax(logits)` with one uniform draw. Non-finite
+/// logits get probability 0; if none is finite, returns [`argmax`].
+pub fn sample_softmax<R: Rng + ?Sized>(logits: &[f32], rng: &mut R) -> usize {
+    let max = logits
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f32::NEG_INFINITY, f32::max);
+    if !max.is_finite() {
+        return argmax(logits);
+    }
+    let weight = |v: f32| {
+        if v.is_finite() {
+            libm::expf(v - max)
+        } else {
+            0.0
+        }
+    };
+    let total: f32 = logits.iter().map(|&v| weight(v)).sum();
+    let target = rng.next_f32() * total;
+    let mut acc = 0.0f32;
+    let mut last = 0;
+    for (i, &v) in logits.iter().enumerate() {
+        let w = weight(v);
+        if w > 0.0 {
+            last = i;
+            acc += w;
+            if target < acc {
+                return i;
+            }
+        }
+    }
+    last
+}
+
+/// The two head indices of a logit vector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Action {
+    /// Keyframe head: 0 = no keyframe, 1 = keyframe.
+    pub keyframe: usize,
+    /// Grid head: index into the blob's grid cell table.
+    pub grid: usize,
+}
+
+impl Action {
+    /// Deterministic action: argmax of each head.
+    pub fn argmax(logits: &[f32; N_LOGITS]) -> Action {
+        let (kf, grid) = logits.split_at(N_KEYFRAME);
+        Action {
+            keyframe: argmax(kf),
+            grid: argmax(grid),
+        }
+    }
+
+    /// Stochastic action: each head sampled from its softmax (keyframe head
+    /// first, one draw per head).
+    pub fn sample<R: Rng + ?Sized>(logits: &[f32; N_LOGITS], rng: &mut R) -> Action {
+        let (kf, grid) = logits.split_at(N_KEYFRAME);
+        let keyframe = sample_softmax(kf, rng);
+        Action {
+            keyframe,
+            grid: sample_softmax(grid, rng),
+        }
+    }
+
+    /// The VO decisions, with the grid head mapped through `grid_cell_px`
+    /// (the blob's table; with the default table this equals
+    /// [`Decisions::from_action_indices`]).
+    pub fn decisions(&self, grid_cell_px: &[u16; N_GRID]) -> Decisions {
+        Decisions {
+            keyframe: match self.keyframe {
+                0 => Some(false),
+                1 => Some(true),
+                _ => None,
+            },
+            grid_cell_px: grid_cell_px.get(self.grid).copied(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn argmax_ties_and_nan() {
+        assert_eq!(argmax(&[1.0, 3.0, 3.0]), 1);
+        assert_eq!(argmax(&[f32::NAN, -1.0]), 1);
+        assert_eq!(argmax(&[f32::NAN, f32::NAN]), 0);
+        assert_eq!(argmax(&[]), 0);
+    }
+
+    #[test]
+    fn default_table_matches_vo_core() {
+        for kf in 0..2 {
+            for g in 0..N_GRID {
+                let a = Action {
+                    keyframe: kf,
+                    grid: g,
+                };
+                assert_eq!(
+                    a.decisions(&vo_core::GRID_CELL_SIZES),
+                    Decisions::from_action_indices(kf, g)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn sampling_follows_softmax() {
+        let mut rng = Pcg32::new(7, 1);
+        let logits = [0.0f32, 1.0, f32::NAN, -1.0];
+        let mut counts = [0usize; 4];
+        let n = 20_000;
+        for _ in 0..n {
+            counts[sample_softmax(&logits, &mut rng)] += 1;
+        }
+        let z = 1.0 + core::f32::consts::E + 1.0 / core::f32::consts::E;
+        let expect = [
+            1.0 / z,
+            core::f32::consts::E / z,
+            0.0,
+            1.0 / core::f32::consts::E / z,
+        ];
+        for (c, e) in counts.iter().zip(expect) {
+            let p = *c as f32 / n as f32;
+            assert!((p - e).abs() < 0.015, "{p} vs {e}");
+        }
+        assert_eq!(counts[2], 0);
+    }
+
+    #[test]
+    fn pcg_is_deterministic() {
+        let mut a = Pcg32::new(42, 54);
+        let mut b = Pcg32::new(42, 54);
+        let xs: [u32; 4] = core::array::from_fn(|_| a.next_u32());
+        let ys: [u32; 4] = core::array::from_fn(|_| b.next_u32());
+        assert_eq!(xs, ys);
+        assert_ne!(xs[0], xs[1]);
+    }
+}
