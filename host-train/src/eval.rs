@@ -477,9 +477,12 @@ fn kitti_drift(gt: &[Se3], est: &[Se3], lengths: &[f64], step: usize) -> Option<
     for first in (0..gt.len()).step_by(step) {
         for entry in per_length.iter_mut() {
             let len = entry.0;
-            let Some(last) = (first..gt.len()).find(|&i| dist[i] > dist[first] + len) else {
+            // first frame whose distance exceeds the start's by `len`
+            // (distances never decrease, so a binary search finds it)
+            let last = dist.partition_point(|&d| d <= dist[first] + len);
+            if last >= gt.len() {
                 continue;
-            };
+            }
             // devkit: error = (P_rel)^-1 Q_rel; same norms as evo's E up to inversion
             let e = relative_error(&gt[first], &gt[last], &est[first], &est[last]);
             let t_err = e.translation.norm() / len;

@@ -172,6 +172,65 @@ fn bad_evaluation_input_is_a_typed_error() {
     assert!("sim4".parse::<Alignment>().is_err());
 }
 
+#[test]
+fn kitti_lengths_on_the_full_kitti_00_ground_truth() {
+    let Some(data) = shared_data() else { return };
+    let root = data.join("trajectories/kitti");
+    let gt =
+        Trajectory::read_kitti(root.join("poses/00.txt"), Some(root.join("times/00.txt"))).unwrap();
+    let p = Perturbation {
+        frame: Sim3::identity(),
+        step_drift: Vec3::zeros(),
+        step_translation_sigma: 0.0,
+        step_rotation_sigma: 0.0,
+        position_jitter: 0.0,
+        stamp_jitter: 0.0,
+        drop_every: 0,
+        ..Perturbation::default()
+    };
+    let est = perturbed_copy(&gt, &p, 1);
+    let cfg = EvalConfig {
+        alignment: Alignment::None,
+        ..EvalConfig::default()
+    };
+    let r = evaluate(&gt, &est, &cfg).unwrap();
+    let d = r.drift.unwrap();
+    assert_eq!(d.lengths, KITTI_LENGTHS.to_vec());
+    assert!(r.path_length > 3000.0, "{}", r.path_length);
+    // every step 3 % too long and nothing else: the relative translation of
+    // each segment is 1.03 times the true one, so its error is 3 % of the
+    // chord (not of the path length); recompute that with a plain search
+    let dist = gt.distances();
+    let (mut sum, mut n) = (0.0, 0);
+    for first in (0..gt.len()).step_by(KITTI_STEP) {
+        for len in KITTI_LENGTHS {
+            if let Some(last) = (first..gt.len()).find(|&i| dist[i] > dist[first] + len) {
+                let chord = (gt.poses[last].translation - gt.poses[first].translation).norm();
+                sum += 0.03 * chord / len;
+                n += 1;
+            }
+        }
+    }
+    assert_eq!(d.segments, n);
+    let expect = 100.0 * sum / n as f64;
+    assert!(
+        (d.translation_percent - expect).abs() < 1e-9 * expect,
+        "{} vs {expect}",
+        d.translation_percent
+    );
+    // short segments are nearly straight: close to the full 3 %
+    assert!(
+        d.per_length[0].2 > 2.5 && d.per_length[0].2 < 3.0,
+        "{:?}",
+        d.per_length
+    );
+    assert!(d.rotation_deg_per_100m < 1e-6);
+    assert_eq!(d.per_length.len(), 8);
+    assert_eq!(r.completion, 1.0);
+    let same = evaluate(&gt, &gt, &cfg).unwrap();
+    assert!(same.drift.unwrap().translation_percent < 1e-9 && same.ate.max < 1e-9);
+}
+
 // ------------------------------------------------------------ evo agreement
 
 /// KITTI 07 ground truth (first 160 poses) stamped with `times.txt`, and its
