@@ -187,6 +187,30 @@ fn matching_time_indices(
     let (Some(&first), Some(&last)) = (stamps_2.first(), stamps_2.last()) else {
         return (m1, m2);
     };
+    if stamps_2.windows(2).any(|w| {
+        !matches!(
+            w[1].partial_cmp(&w[0]),
+            Some(std::cmp::Ordering::Greater | std::cmp::Ordering::Equal)
+        )
+    }) {
+        // evo falls back to a linear search (first minimum) when unsorted
+        for (i1, &s1) in stamps_1.iter().enumerate() {
+            let best = stamps_2.iter().map(|s2| (s2 - s1).abs()).enumerate().fold(
+                None,
+                |acc: Option<(usize, f64)>, (i, d)| match acc {
+                    Some((_, bd)) if d >= bd || d.is_nan() => acc,
+                    _ => Some((i, d)),
+                },
+            );
+            if let Some((i2, d)) = best {
+                if d <= max_diff {
+                    m1.push(i1);
+                    m2.push(i2);
+                }
+            }
+        }
+        return (m1, m2);
+    }
     for (i1, &s1) in stamps_1.iter().enumerate() {
         if s1 < first - max_diff || s1 > last + max_diff {
             continue;

@@ -50,6 +50,11 @@ fn association_matches_evo_nearest_time() {
     assert_eq!(a.reference, vec![0, 1, 2, 3, 4, 5]);
     assert_eq!(a.estimate, vec![0, 10, 20, 30, 40, 50]);
     assert!(associate(&gt, &traj(&[9.0]), 0.01).is_empty());
+    // unsorted stamps (built by hand, bypassing the readers): evo's linear search
+    let unsorted = traj(&[0.3, 0.1, 0.2, 0.0, 0.5, 0.4, 0.6]);
+    let a = associate(&unsorted, &traj(&[0.101, 0.399]), 0.01);
+    assert_eq!(a.reference, vec![1, 5]);
+    assert_eq!(a.estimate, vec![0, 1]);
 }
 
 fn wavy(n: usize) -> Trajectory {
