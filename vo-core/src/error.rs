@@ -18,6 +18,20 @@ pub enum Error {
     ImageSizeMismatch,
     /// A configuration value is out of range (e.g. an unknown grid cell size).
     InvalidConfig,
+    /// Parallel input slices or caller-provided output buffers differ in length.
+    LengthMismatch,
+    /// More correspondences than the compiled capacity of an estimator.
+    CapacityExceeded,
+    /// RANSAC found no model with enough inliers to be trusted.
+    TooFewInliers,
+    /// The two views see the scene from (almost) the same centre: pure
+    /// rotation or too short a baseline to triangulate.
+    InsufficientParallax,
+    /// Too few correspondences triangulate in front of both cameras.
+    TooFewTriangulated,
+    /// The candidate poses of a decomposition are not clearly separated
+    /// (two hypotheses explain the points about equally well).
+    AmbiguousPose,
 }
 
 impl core::fmt::Display for Error {
@@ -30,6 +44,12 @@ impl core::fmt::Display for Error {
             Error::InvalidImage => "invalid image buffer",
             Error::ImageSizeMismatch => "image size does not match the configured camera",
             Error::InvalidConfig => "invalid configuration value",
+            Error::LengthMismatch => "input or output slices differ in length",
+            Error::CapacityExceeded => "more correspondences than the compiled capacity",
+            Error::TooFewInliers => "too few RANSAC inliers",
+            Error::InsufficientParallax => "not enough parallax (pure rotation or short baseline)",
+            Error::TooFewTriangulated => "too few points triangulate in front of both cameras",
+            Error::AmbiguousPose => "ambiguous pose: candidate decompositions not separable",
         };
         f.write_str(s)
     }

@@ -10,13 +10,25 @@
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+// `!(x > limit)` is deliberate throughout: unlike `x <= limit` it also
+// rejects NaN, which is how non-finite input is kept out of the maths.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod bearing;
 pub mod camera;
 pub mod decision;
 pub mod error;
+pub mod essential;
 pub mod geometry;
+pub mod homography;
 pub mod image;
+pub mod ransac;
 pub mod report;
+pub mod rng;
+#[cfg(test)]
+mod testutil;
+pub mod triangulation;
+pub mod twoview;
 pub mod umeyama;
 
 pub use camera::{Camera, Distortion};
@@ -25,4 +37,5 @@ pub use error::Error;
 pub use geometry::{Se3, Sim3, So3, Vec2, Vec3};
 pub use image::ImageView;
 pub use report::{FrameReport, Keypoint, Stage, MAP_STATS};
+pub use rng::Rng;
 pub use umeyama::umeyama;

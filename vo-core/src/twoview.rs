@@ -1,0 +1,648 @@
+//! Two-view initialisation from bearing correspondences alone (no ground
+//! truth): robust essential and homography estimation, ORB-SLAM-style model
+//! selection, decomposition with cheirality selection, and triangulation.
+//!
+//! Output convention: the relative pose `T_b_a` (`X_b = R X_a + t`) with a
+//! unit-length translation, and points in frame `a` at that scale (the
+//! baseline is 1). The VO rescales the map afterwards (median depth 1).
+//!
+//! Model selection: Torr's GRIC (Geometric Robust Information Criterion,
+//! Torr 1998) on all correspondences. ORB-SLAM's score ratio `S_H / (S_H +
+//! S_F)` relies on the 8-point F fitting planar scenes badly; the 5-point E
+//! used here fits planar scenes as well as H does, which leaves that ratio at
+//! its threshold. GRIC charges each model for its residuals (truncated
+//! chi-square in units of the noise), its manifold dimension and its
+//! parameter count, so H wins when both explain the data (planar scenes, and
+//! low parallax, which then fails the parallax check) and E wins otherwise.
+//!
+//! Noise model: `sigma` is the angular noise of one bearing along one image
+//! axis (about pixels / focal length). Both residuals are RMS of the two
+//! views' errors, each of which carries the noise of both views, so the
+//! squared distance to the model variety is `r^2 / 2`.
+
+use crate::bearing::validate_pairs;
+use crate::error::Error;
+use crate::essential::{decompose_essential, refine_relative_pose, EssentialEstimator};
+use crate::geometry::{Se3, Vec3};
+use crate::homography::{decompose_homography, HomographyEstimator};
+use crate::ransac::{ransac, Estimator, RansacConfig};
+use crate::rng::Rng;
+use crate::triangulation::{parallax, triangulate_midpoint};
+
+/// Chi-square 95% quantile, one degree of freedom (epipolar distance).
+const CHI2_1DOF: f64 = 3.841;
+/// Chi-square 95% quantile, two degrees of freedom (transfer error).
+const CHI2_2DOF: f64 = 5.991;
+/// GRIC: dimension of one correspondence (two 2D observations).
+const GRIC_DATA_DIM: f64 = 4.0;
+/// GRIC: residual truncation factor (Torr's lambda3).
+const GRIC_LAMBDA3: f64 = 2.0;
+
+/// Parameters of [`two_view_init`]; all angles in radians.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoViewConfig {
+    /// RANSAC for the essential matrix (threshold on the symmetric angular
+    /// epipolar residual, radians).
+    pub ransac_essential: RansacConfig,
+    /// RANSAC for the homography (threshold on the symmetric angular
+    /// transfer residual, radians).
+    pub ransac_homography: RansacConfig,
+    /// Angular noise of one bearing along one axis (radians), for GRIC.
+    pub sigma: f64,
+    /// Added to the homography's GRIC before comparing: positive values
+    /// favour the essential matrix.
+    pub homography_bias: f64,
+    /// Median parallax of the triangulated points must reach this.
+    pub min_parallax: f64,
+    /// A point counts as triangulated only with at least this parallax.
+    pub min_point_parallax: f64,
+    /// Largest angle between a bearing and its triangulated point.
+    pub max_reprojection: f64,
+    /// Fewest triangulated points for success.
+    pub min_triangulated: usize,
+    /// Fewest triangulated points as a fraction of the model inliers.
+    pub min_triangulated_ratio: f64,
+    /// The second-best decomposition must explain fewer than this fraction
+    /// of the points the best one explains.
+    pub ambiguity_ratio: f64,
+}
+
+impl Default for TwoViewConfig {
+    fn default() -> Self {
+        Self::from_pixel_sigma(1.0, 500.0)
+    }
+}
+
+impl TwoViewConfig {
+    /// Defaults for a camera of focal length `focal_px` with keypoint noise
+    /// `sigma_px` (pixels): thresholds follow the angular noise `sigma_px /
+    /// focal_px`. Non-positive or non-finite input falls back to 1 px / 500 px.
+    pub fn from_pixel_sigma(sigma_px: f64, focal_px: f64) -> Self {
+        let mut sigma = sigma_px / focal_px;
+        if !(sigma.is_finite() && sigma > 0.0) {
+            sigma = 1.0 / 500.0;
+        }
+        let ransac = RansacConfig {
+            threshold: libm::sqrt(2.0 * CHI2_1DOF) * sigma,
+            confidence: 0.999,
+            max_iterations: 500,
+            min_iterations: 20,
+            refine_rounds: 3,
+            min_inliers: 30,
+        };
+        Self {
+            ransac_essential: ransac,
+            ransac_homography: RansacConfig {
+                threshold: libm::sqrt(2.0 * CHI2_2DOF) * sigma,
+                ..ransac
+            },
+            sigma,
+            homography_bias: 0.0,
+            min_parallax: 1.0f64.to_radians(),
+            min_point_parallax: 0.05f64.to_radians(),
+            max_reprojection: 2.0 * libm::sqrt(CHI2_2DOF) * sigma,
+            min_triangulated: 30,
+            min_triangulated_ratio: 0.5,
+            ambiguity_ratio: 0.75,
+        }
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let ok = pos(self.sigma)
+            && self.homography_bias.is_finite()
+            && self.min_parallax.is_finite()
+            && self.min_point_parallax.is_finite()
+            && pos(self.max_reprojection)
+            && (0.0..=1.0).contains(&self.min_triangulated_ratio)
+            && (0.0..=1.0).contains(&self.ambiguity_ratio);
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::InvalidConfig)
+        }
+    }
+}
+
+/// Which model the initialisation used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TwoViewModel {
+    /// General scene: essential matrix.
+    Essential,
+    /// Planar (or low-parallax) scene: homography.
+    Homography,
+}
+
+/// A successful two-view initialisation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoViewResult {
+    /// Relative pose `T_b_a`, translation of unit length.
+    pub pose_b_a: Se3,
+    /// The model the pose came from.
+    pub model: TwoViewModel,
+    /// Inliers of the chosen model (before triangulation checks).
+    pub num_model_inliers: usize,
+    /// Correspondences flagged in the mask: inliers that triangulated.
+    pub num_triangulated: usize,
+    /// Median parallax of the triangulated points (radians).
+    pub median_parallax: f64,
+    /// GRIC of the homography (lower is better; infinite when none fitted).
+    pub gric_homography: f64,
+    /// GRIC of the essential matrix.
+    pub gric_essential: f64,
+}
+
+/// Torr's GRIC of a model with residuals `residual(i)` (RMS-of-two-views
+/// form, radians) over `n` pairs: manifold dimension `d`, `k` parameters.
+fn gric(n: usize, d: f64, k: f64, sigma: f64, residual: impl Fn(usize) -> f64) -> f64 {
+    let inv = 1.0 / (2.0 * sigma * sigma);
+    let cap = GRIC_LAMBDA3 * (GRIC_DATA_DIM - d);
+    let nf = n as f64;
+    let mut g = 0.0;
+    for i in 0..n {
+        let r = residual(i);
+        let e2 = r * r * inv;
+        g += if e2 < cap { e2 } else { cap }; // NaN -> cap
+    }
+    g + libm::log(GRIC_DATA_DIM) * d * nf + libm::log(GRIC_DATA_DIM * nf) * k
+}
+
+/// Points of the flagged pairs that triangulate well under `pose`.
+fn count_good(pose: &Se3, a: &[Vec3], b: &[Vec3], mask: &[bool], cfg: &TwoViewConfig) -> usize {
+    a.iter()
+        .zip(b.iter())
+        .zip(mask.iter())
+        .filter(|(_, &m)| m)
+        .filter(|((fa, fb), _)| {
+            triangulate_midpoint(pose, fa, fb)
+                .is_some_and(|t| t.is_good(cfg.min_point_parallax, cfg.max_reprojection))
+        })
+        .count()
+}
+
+/// Median of the parallax angles of the flagged pairs under `pose`, by
+/// bisection on the angle (no buffer needed); 0 when none is flagged.
+pub fn median_parallax(pose: &Se3, a: &[Vec3], b: &[Vec3], mask: &[bool]) -> f64 {
+    let count = mask.iter().filter(|&&m| m).count();
+    if count == 0 {
+        return 0.0;
+    }
+    let k = count.div_ceil(2); // the lower median is the k-th smallest
+    let below = |v: f64| {
+        a.iter()
+            .zip(b.iter())
+            .zip(mask.iter())
+            .filter(|(_, &m)| m)
+            .filter(|((fa, fb), _)| parallax(pose, fa, fb) <= v)
+            .count()
+    };
+    let (mut lo, mut hi) = (0.0, core::f64::consts::PI);
+    for _ in 0..48 {
+        let mid = 0.5 * (lo + hi);
+        if below(mid) >= k {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+/// Pick the candidate that triangulates the most flagged pairs in front of
+/// both cameras; errors when it is not clearly better than the runner-up.
+fn select_pose(
+    cands: &[Se3],
+    a: &[Vec3],
+    b: &[Vec3],
+    mask: &[bool],
+    cfg: &TwoViewConfig,
+) -> Result<Se3, Error> {
+    let mut best = (0usize, None::<Se3>);
+    let mut second = 0usize;
+    for c in cands {
+        let n = count_good(c, a, b, mask, cfg);
+        if n > best.0 {
+            second = best.0;
+            best = (n, Some(*c));
+        } else if n > second {
+            second = n;
+        }
+    }
+    let pose = best.1.ok_or(Error::TooFewTriangulated)?;
+    // pure rotation leaves every candidate ill-determined: report parallax
+    // before ambiguity, since that is the cause
+    if median_parallax(&pose, a, b, mask) < cfg.min_parallax {
+        return Err(Error::InsufficientParallax);
+    }
+    if second as f64 >= cfg.ambiguity_ratio * best.0 as f64 {
+        return Err(Error::AmbiguousPose);
+    }
+    Ok(pose)
+}
+
+/// Initialise from two views: estimate `T_b_a` and triangulate.
+///
+/// `bearings_a[i] <-> bearings_b[i]` are bearing vectors (any non-zero
+/// length; normalised image coordinates as `(x, y, 1)`). On success
+/// `inliers[i]` is true for pairs that are inliers of the chosen model and
+/// triangulate in front of both cameras with enough parallax and small
+/// reprojection error; `points[i]` then holds the point in frame `a` (unit
+/// baseline), and zero elsewhere. Both buffers must have the input length.
+/// Deterministic for a given `rng` state.
+///
+/// Errors: lengths differ ([`Error::LengthMismatch`]); fewer than 8 pairs
+/// ([`Error::NotEnoughPoints`]); NaN/inf input ([`Error::NonFinite`]); zero
+/// bearings or no model at all ([`Error::Degenerate`]); too few inliers
+/// ([`Error::TooFewInliers`]); pure rotation or short baseline
+/// ([`Error::InsufficientParallax`]); too few points triangulate
+/// ([`Error::TooFewTriangulated`]); two decompositions explain the data
+/// alike ([`Error::AmbiguousPose`]); bad config ([`Error::InvalidConfig`]).
+pub fn two_view_init(
+    bearings_a: &[Vec3],
+    bearings_b: &[Vec3],
+    config: &TwoViewConfig,
+    rng: &mut Rng,
+    inliers: &mut [bool],
+    points: &mut [Vec3],
+) -> Result<TwoViewResult, Error> {
+    config.validate()?;
+    validate_pairs(bearings_a, bearings_b)?;
+    let n = bearings_a.len();
+    if inliers.len() != n || points.len() != n {
+        return Err(Error::LengthMismatch);
+    }
+    if n < 8 {
+        return Err(Error::NotEnoughPoints);
+    }
+    for (m, p) in inliers.iter_mut().zip(points.iter_mut()) {
+        *m = false;
+        *p = Vec3::zeros();
+    }
+    let (a, b) = (bearings_a, bearings_b);
+    let h_est = HomographyEstimator::new(a, b)?;
+    let e_est = EssentialEstimator::new(a, b)?;
+    // both models in turn share the mask buffer: only the model is kept
+    let h_fit = ransac(&h_est, &config.ransac_homography, rng, inliers).ok();
+    let e_fit = ransac(&e_est, &config.ransac_essential, rng, inliers).ok();
+    // a homography has a 2D manifold and 8 parameters, an essential matrix
+    // a 3D manifold (a point per pair) and 5 parameters
+    let g_h = h_fit.map_or(f64::INFINITY, |r| {
+        gric(n, 2.0, 8.0, config.sigma, |i| h_est.residual(&r.model, i))
+    });
+    let g_e = e_fit.map_or(f64::INFINITY, |r| {
+        gric(n, 3.0, 5.0, config.sigma, |i| e_est.residual(&r.model, i))
+    });
+    let use_h = g_h + config.homography_bias < g_e || e_fit.is_none();
+    let (model, pose, num_model_inliers) = match (h_fit, e_fit) {
+        (Some(h), _) if use_h => {
+            let cnt = mark(
+                &h_est,
+                &h.model,
+                config.ransac_homography.threshold,
+                inliers,
+            );
+            let planar = decompose_homography(&h.model)?;
+            let cands: [Se3; 8] = core::array::from_fn(|i| planar[i].pose_b_a);
+            let pose = select_pose(&cands, a, b, inliers, config)?;
+            (TwoViewModel::Homography, pose, cnt)
+        }
+        (_, Some(e)) => {
+            let cnt = mark(&e_est, &e.model, config.ransac_essential.threshold, inliers);
+            let cands = decompose_essential(&e.model)?;
+            let pose = select_pose(&cands, a, b, inliers, config)?;
+            (TwoViewModel::Essential, pose, cnt)
+        }
+        _ => return Err(Error::TooFewInliers),
+    };
+    // polish the essential pose on its inliers (for planar scenes the
+    // homography's plane constraint is stronger than the epipolar one: keep it)
+    let pose = if model == TwoViewModel::Essential {
+        refine_relative_pose(&pose, a, b, Some(inliers), 10).unwrap_or(pose)
+    } else {
+        pose
+    };
+    let mut num_triangulated = 0usize;
+    for (i, (m, p)) in inliers.iter_mut().zip(points.iter_mut()).enumerate() {
+        if !*m {
+            continue;
+        }
+        let good = match (a.get(i), b.get(i)) {
+            (Some(fa), Some(fb)) => triangulate_midpoint(&pose, fa, fb)
+                .filter(|t| t.is_good(config.min_point_parallax, config.max_reprojection)),
+            _ => None,
+        };
+        match good {
+            Some(t) => {
+                *p = t.point_a;
+                num_triangulated += 1;
+            }
+            None => *m = false,
+        }
+    }
+    let need = config
+        .min_triangulated
+        .max(libm::ceil(config.min_triangulated_ratio * num_model_inliers as f64) as usize);
+    if num_triangulated < need {
+        return Err(Error::TooFewTriangulated);
+    }
+    Ok(TwoViewResult {
+        pose_b_a: pose,
+        model,
+        num_model_inliers,
+        num_triangulated,
+        median_parallax: median_parallax(&pose, a, b, inliers),
+        gric_homography: g_h,
+        gric_essential: g_e,
+    })
+}
+
+/// Write the inlier mask of `model` (residual below `th`); the count.
+fn mark<E: Estimator>(est: &E, model: &E::Model, th: f64, mask: &mut [bool]) -> usize {
+    let mut n = 0;
+    for (i, m) in mask.iter_mut().enumerate() {
+        *m = est.residual(model, i) < th;
+        n += usize::from(*m);
+    }
+    n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::{noisy, random_point, random_unit};
+    use crate::So3;
+
+    const N: usize = 200;
+
+    fn rot_err(a: &Se3, b: &Se3) -> f64 {
+        (a.rotation.inverse() * b.rotation).angle()
+    }
+
+    fn dir_err(a: &Se3, b: &Se3) -> f64 {
+        (a.translation.normalize() - b.translation.normalize()).norm()
+    }
+
+    /// A forward-ish camera motion with sideways components (VO-like).
+    fn vo_pose(rng: &mut Rng) -> Se3 {
+        let r = So3::exp(&(random_unit(rng) * rng.uniform_range(0.02, 0.15)));
+        let t = Vec3::new(
+            rng.uniform_range(-1.0, 1.0),
+            rng.uniform_range(-0.3, 0.3),
+            rng.uniform_range(-1.0, 1.0),
+        );
+        Se3::new(r, t * (0.5 / t.norm()))
+    }
+
+    fn scene(rng: &mut Rng, pose: &Se3, sigma: f64) -> ([Vec3; N], [Vec3; N], [Vec3; N]) {
+        let mut a = [Vec3::zeros(); N];
+        let mut b = [Vec3::zeros(); N];
+        let mut p = [Vec3::zeros(); N];
+        for i in 0..N {
+            p[i] = random_point(rng, pose);
+            a[i] = noisy(rng, &p[i].normalize(), sigma);
+            b[i] = noisy(rng, &pose.transform(&p[i]).normalize(), sigma);
+        }
+        (a, b, p)
+    }
+
+    #[test]
+    fn exact_general_scene_recovers_pose_to_1e9() {
+        let mut rng = Rng::new(100);
+        for trial in 0..10 {
+            let pose = vo_pose(&mut rng);
+            let (a, b, p) = scene(&mut rng, &pose, 0.0);
+            let mut mask = [false; N];
+            let mut pts = [Vec3::zeros(); N];
+            let cfg = TwoViewConfig::default();
+            let r = two_view_init(&a, &b, &cfg, &mut rng, &mut mask, &mut pts).unwrap();
+            assert_eq!(r.model, TwoViewModel::Essential, "trial {trial}");
+            assert!(
+                rot_err(&r.pose_b_a, &pose) < 1e-9,
+                "{}",
+                rot_err(&r.pose_b_a, &pose)
+            );
+            assert!(
+                dir_err(&r.pose_b_a, &pose) < 1e-9,
+                "{}",
+                dir_err(&r.pose_b_a, &pose)
+            );
+            assert_eq!(r.num_triangulated, N);
+            let s = pose.translation.norm(); // true baseline: points scale by 1/s
+            for i in 0..N {
+                assert!(mask[i]);
+                assert!((pts[i] * s - p[i]).norm() < 1e-8 * p[i].norm());
+            }
+        }
+    }
+
+    #[test]
+    fn noisy_scene_with_30_percent_outliers() {
+        let mut rng = Rng::new(7);
+        let sigma = 1.0 / 500.0; // 1 px at f = 500
+        for _ in 0..5 {
+            let pose = vo_pose(&mut rng);
+            let (a, mut b, _) = scene(&mut rng, &pose, sigma);
+            let mut is_out = [false; N];
+            for i in 0..N {
+                if i % 10 < 3 {
+                    b[i] = random_unit(&mut rng);
+                    b[i].z = b[i].z.abs() + 0.5;
+                    is_out[i] = true;
+                }
+            }
+            let mut mask = [false; N];
+            let mut pts = [Vec3::zeros(); N];
+            let cfg = TwoViewConfig::from_pixel_sigma(1.0, 500.0);
+            let r = two_view_init(&a, &b, &cfg, &mut rng, &mut mask, &mut pts).unwrap();
+            assert_eq!(r.model, TwoViewModel::Essential);
+            // the accuracy this noise allows: the maximum-likelihood pose on
+            // the true inliers, found from the ground truth
+            let clean: [bool; N] = core::array::from_fn(|i| !is_out[i]);
+            let ml =
+                crate::essential::refine_relative_pose(&pose, &a, &b, Some(&clean), 50).unwrap();
+            let (re, ml_re) = (rot_err(&r.pose_b_a, &pose), rot_err(&ml, &pose));
+            let (te, ml_te) = (dir_err(&r.pose_b_a, &pose), dir_err(&ml, &pose));
+            // the result is the optimum of its own inlier set...
+            let own = crate::essential::refine_relative_pose(&r.pose_b_a, &a, &b, Some(&mask), 50)
+                .unwrap();
+            assert!(rot_err(&own, &r.pose_b_a) < 1e-3);
+            // ...and as accurate as this noise and geometry allow (the
+            // truncated inlier set moves the optimum by about the ML error)
+            assert!(
+                re < 3.0 * ml_re + 1e-3 && re < 6e-3,
+                "rot {re:e} (ML {ml_re:e})"
+            );
+            assert!(
+                te < 3.0 * ml_te + 1e-2 && te < 5e-2,
+                "dir {te:e} (ML {ml_te:e})"
+            );
+            let flagged_out = (0..N).filter(|&i| is_out[i] && mask[i]).count();
+            let kept_in = (0..N).filter(|&i| !is_out[i] && mask[i]).count();
+            // a random outlier can land near its epipolar line by chance
+            assert!(flagged_out <= 3, "{flagged_out} outliers kept");
+            assert!(kept_in >= 125, "{kept_in} of 140 inliers kept");
+        }
+    }
+
+    #[test]
+    fn planar_scene_takes_homography_path() {
+        let mut rng = Rng::new(9);
+        let sigma = 1.0 / 500.0;
+        for _ in 0..5 {
+            // sideways motion (a drone crossing over a wall or the ground)
+            let r = So3::exp(&(random_unit(&mut rng) * 0.1));
+            let t = Vec3::new(
+                1.0,
+                rng.uniform_range(-0.3, 0.3),
+                rng.uniform_range(-0.3, 0.3),
+            );
+            let pose = Se3::new(r, t * (0.5 / t.norm()));
+            // a tilted ground-like plane, points in front of both cameras
+            let n = Vec3::new(0.1, -0.3, 0.95).normalize();
+            let d = 4.0;
+            let mut a = [Vec3::zeros(); N];
+            let mut b = [Vec3::zeros(); N];
+            let mut k = 0;
+            while k < N {
+                let dir = Vec3::new(
+                    rng.uniform_range(-0.6, 0.6),
+                    rng.uniform_range(-0.6, 0.6),
+                    1.0,
+                );
+                let den = n.dot(&dir);
+                if den < 0.05 {
+                    continue;
+                }
+                let p = dir * (d / den);
+                let pb = pose.transform(&p);
+                if p.norm() < 25.0 && pb.z > 0.5 {
+                    a[k] = noisy(&mut rng, &p.normalize(), sigma);
+                    b[k] = noisy(&mut rng, &pb.normalize(), sigma);
+                    k += 1;
+                }
+            }
+            let mut mask = [false; N];
+            let mut pts = [Vec3::zeros(); N];
+            let cfg = TwoViewConfig::from_pixel_sigma(1.0, 500.0);
+            let r = two_view_init(&a, &b, &cfg, &mut rng, &mut mask, &mut pts).unwrap();
+            assert_eq!(
+                r.model,
+                TwoViewModel::Homography,
+                "gric {} {}",
+                r.gric_homography,
+                r.gric_essential
+            );
+            assert!(
+                rot_err(&r.pose_b_a, &pose) < 3e-3,
+                "{}",
+                rot_err(&r.pose_b_a, &pose)
+            );
+            assert!(
+                dir_err(&r.pose_b_a, &pose) < 3e-2,
+                "{}",
+                dir_err(&r.pose_b_a, &pose)
+            );
+            // triangulated points lie on the plane (scaled by the baseline)
+            let s = pose.translation.norm();
+            for (p, m) in pts.iter().zip(mask.iter()) {
+                if *m {
+                    assert!((n.dot(&(p * s)) - d).abs() < 0.1 * d);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pure_rotation_is_insufficient_parallax() {
+        let mut rng = Rng::new(13);
+        for sigma in [0.0, 1.0 / 500.0] {
+            let pose = Se3::new(So3::exp(&Vec3::new(0.05, -0.1, 0.02)), Vec3::zeros());
+            let (a, b, _) = scene(&mut rng, &pose, sigma);
+            let mut mask = [false; N];
+            let mut pts = [Vec3::zeros(); N];
+            let cfg = TwoViewConfig::default();
+            let r = two_view_init(&a, &b, &cfg, &mut rng, &mut mask, &mut pts);
+            assert_eq!(r.err(), Some(Error::InsufficientParallax), "sigma {sigma}");
+        }
+    }
+
+    #[test]
+    fn bad_input_is_an_error_not_a_panic() {
+        let mut rng = Rng::new(1);
+        let pose = vo_pose(&mut rng);
+        let (a, b, _) = scene(&mut rng, &pose, 0.0);
+        let cfg = TwoViewConfig::default();
+        let mut mask = [false; N];
+        let mut pts = [Vec3::zeros(); N];
+        let mut bad = a;
+        bad[17].y = f64::NAN;
+        assert_eq!(
+            two_view_init(&bad, &b, &cfg, &mut rng, &mut mask, &mut pts).err(),
+            Some(Error::NonFinite)
+        );
+        bad[17] = Vec3::zeros();
+        assert_eq!(
+            two_view_init(&bad, &b, &cfg, &mut rng, &mut mask, &mut pts).err(),
+            Some(Error::Degenerate)
+        );
+        assert_eq!(
+            two_view_init(
+                &a[..5],
+                &b[..5],
+                &cfg,
+                &mut rng,
+                &mut mask[..5],
+                &mut pts[..5]
+            )
+            .err(),
+            Some(Error::NotEnoughPoints)
+        );
+        assert_eq!(
+            two_view_init(&a, &b[..N - 1], &cfg, &mut rng, &mut mask, &mut pts).err(),
+            Some(Error::LengthMismatch)
+        );
+        assert_eq!(
+            two_view_init(&a, &b, &cfg, &mut rng, &mut mask[..3], &mut pts).err(),
+            Some(Error::LengthMismatch)
+        );
+        // all bearings identical: nothing can be estimated
+        let same = [Vec3::new(0.0, 0.0, 1.0); N];
+        assert!(two_view_init(&same, &same, &cfg, &mut rng, &mut mask, &mut pts).is_err());
+        // pure noise: no consistent model
+        let mut ra = [Vec3::zeros(); N];
+        let mut rb = [Vec3::zeros(); N];
+        for i in 0..N {
+            ra[i] = random_unit(&mut rng);
+            rb[i] = random_unit(&mut rng);
+        }
+        assert!(two_view_init(&ra, &rb, &cfg, &mut rng, &mut mask, &mut pts).is_err());
+        let bad_cfg = TwoViewConfig { sigma: -1.0, ..cfg };
+        assert_eq!(
+            two_view_init(&a, &b, &bad_cfg, &mut rng, &mut mask, &mut pts).err(),
+            Some(Error::InvalidConfig)
+        );
+    }
+
+    #[test]
+    fn same_seed_gives_identical_result() {
+        let mut rng = Rng::new(5);
+        let pose = vo_pose(&mut rng);
+        let (a, b, _) = scene(&mut rng, &pose, 1.0 / 500.0);
+        let cfg = TwoViewConfig::default();
+        let run = |seed| {
+            let mut r = Rng::new(seed);
+            let mut mask = [false; N];
+            let mut pts = [Vec3::zeros(); N];
+            let res = two_view_init(&a, &b, &cfg, &mut r, &mut mask, &mut pts).unwrap();
+            (res, mask, pts)
+        };
+        let (r1, m1, p1) = run(77);
+        let (r2, m2, p2) = run(77);
+        assert_eq!(r1, r2);
+        assert_eq!(m1, m2);
+        assert_eq!(p1, p2);
+        let (r3, _, _) = run(78);
+        // another seed still finds the same pose within noise
+        assert!(rot_err(&r1.pose_b_a, &r3.pose_b_a) < 5e-3);
+    }
+}
