@@ -35,6 +35,7 @@ use vo_core::{Camera, ImageView, Se3};
 use crate::error::{Error, Result};
 use crate::trajectory::Trajectory;
 
+pub(crate) use euroc::read_sensor_yaml;
 pub use euroc::EUROC_GT_MAX_GAP;
 pub use tartanair::{ned_to_camera, TARTANAIR_CAMERA};
 pub use tum::{tum_default_camera, TUM_GT_MAX_GAP};
