@@ -99,8 +99,6 @@ impl Poly {
 pub fn render(scene: &Scene, camera: &Camera, t_cam_world: &Se3, target: &mut RenderTarget) {
     let (w, h) = (camera.width as usize, camera.height as usize);
     target.resize(w, h);
-    target.radiance.fill(scene.background);
-    target.depth.fill(f32::INFINITY);
     let mut polys = std::mem::take(&mut target.polys);
     polys.clear();
     let (fx, fy, cx, cy) = (camera.fx, camera.fy, camera.cx, camera.cy);
@@ -170,7 +168,7 @@ pub fn render(scene: &Scene, camera: &Camera, t_cam_world: &Se3, target: &mut Re
         visibility(cq, &shader, id, target);
         shaders.push(shader);
     }
-    shade(&shaders, target);
+    shade(&shaders, scene.background, target);
     target.polys = polys;
     target.shaders = shaders;
 }
@@ -270,9 +268,9 @@ fn visibility(cq: &ClippedQuad, sh: &Shader, id: u32, tgt: &mut RenderTarget) {
 }
 
 /// Shade every pixel from its visible surface (texture with per-pixel mip
-/// level), background elsewhere; write camera z.
+/// level), `background` (and infinite depth) elsewhere; write camera z.
 #[inline(never)]
-fn shade(shaders: &[Shader], tgt: &mut RenderTarget) {
+fn shade(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
     let w = tgt.width;
     for (j, ((ids, rad), depth)) in tgt
         .ids
@@ -288,14 +286,14 @@ fn shade(shaders: &[Shader], tgt: &mut RenderTarget) {
             .zip(depth.iter_mut())
             .enumerate()
         {
-            let Some(sh) = shaders.get(id as usize) else {
+            let i = i as f64;
+            let sh = shaders.get(id as usize);
+            let winv = sh.map_or(0.0, |sh| sh.w[0] * i + sh.w[1] * jf + sh.w[2]);
+            let Some(sh) = sh.filter(|_| winv > 0.0) else {
+                *dp = f32::INFINITY;
+                *rp = background;
                 continue;
             };
-            let i = i as f64;
-            let winv = sh.w[0] * i + sh.w[1] * jf + sh.w[2];
-            if winv.is_nan() || winv <= 0.0 {
-                continue;
-            }
             let z = 1.0 / winv;
             let su = sh.u[0] * i + sh.u[1] * jf + sh.u[2];
             let sv = sh.v[0] * i + sh.v[1] * jf + sh.v[2];
