@@ -18,8 +18,8 @@ pub struct Photometric {
     pub low_light_rate: f64,
     /// Exposure factor inside a low-light segment (e.g. 0.25).
     pub low_light_gain: f64,
-    /// Vignetting: brightness falls as `1 / (1 + k r^2)^2`, `r` the
-    /// normalised image radius (`tan` of the ray angle).
+    /// Vignetting: brightness falls as `1 / ((1 + k x^2) (1 + k y^2))^2`,
+    /// `(x, y)` normalised image coordinates (a separable cos^4-like law).
     pub vignette: f64,
     /// Read noise, digital numbers (standard deviation).
     pub read_noise: f64,
@@ -127,25 +127,24 @@ impl Photometric {
         out: &mut [u8],
     ) {
         let (w, h) = (camera.width as usize, camera.height as usize);
-        let k = self.vignette as f32;
+        // separable falloff (x and y factors) so a pixel costs one multiply
+        let falloff = |t: f64| {
+            let v = 1.0 / (1.0 + self.vignette * t * t);
+            (v * v) as f32
+        };
         let col: Vec<f32> = (0..w)
-            .map(|i| {
-                let x = ((i as f64 - camera.cx) / camera.fx) as f32;
-                x * x
-            })
+            .map(|i| falloff((i as f64 - camera.cx) / camera.fx))
             .collect();
         let read2 = (self.read_noise * self.read_noise) as f32;
         let shot = self.shot_noise as f32;
         let noisy = read2 > 0.0 || shot > 0.0;
         for j in 0..h {
-            let y = ((j as f64 - camera.cy) / camera.fy) as f32;
-            let y2 = y * y;
+            let vy = falloff((j as f64 - camera.cy) / camera.fy) * gain;
             let row = j * w;
             let src = &radiance[row..row + w];
             let dst = &mut out[row..row + w];
             for (i, (s, d)) in src.iter().zip(dst.iter_mut()).enumerate() {
-                let v = 1.0 / (1.0 + k * (col[i] + y2));
-                let mut x = s * gain * v * v;
+                let mut x = s * vy * col[i];
                 if noisy {
                     // Irwin-Hall(4) from one hash: an approximately normal
                     // draw, deterministic per (frame, pixel)

@@ -280,35 +280,45 @@ fn shade(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
         .enumerate()
     {
         let jf = j as f64;
-        for (i, ((&id, rp), dp)) in ids
-            .iter()
-            .zip(rad.iter_mut())
-            .zip(depth.iter_mut())
-            .enumerate()
-        {
-            let i = i as f64;
-            let sh = shaders.get(id as usize);
-            let winv = sh.map_or(0.0, |sh| sh.w[0] * i + sh.w[1] * jf + sh.w[2]);
-            let Some(sh) = sh.filter(|_| winv > 0.0) else {
-                *dp = f32::INFINITY;
-                *rp = background;
+        let mut a = 0;
+        // runs of pixels that see the same surface share its row terms
+        while a < w {
+            let id = ids[a];
+            let b = ids[a..].iter().position(|&x| x != id).map_or(w, |n| a + n);
+            let (rad, depth) = (&mut rad[a..b], &mut depth[a..b]);
+            let Some(sh) = shaders.get(id as usize) else {
+                rad.fill(background);
+                depth.fill(f32::INFINITY);
+                a = b;
                 continue;
             };
-            let z = 1.0 / winv;
-            let su = sh.u[0] * i + sh.u[1] * jf + sh.u[2];
-            let sv = sh.v[0] * i + sh.v[1] * jf + sh.v[2];
-            let tu = su * z - sh.cu;
-            let tv = sv * z - sh.cv;
-            // screen-space texel footprint: d(tu)/di = z (u_i - z su w_i), ...
-            let zs = z * z;
-            let dui = z * sh.u[0] - zs * su * sh.w[0];
-            let dvi = z * sh.v[0] - zs * sv * sh.w[0];
-            let duj = z * sh.u[1] - zs * su * sh.w[1];
-            let dvj = z * sh.v[1] - zs * sv * sh.w[1];
-            let rho2 = (dui * dui + dvi * dvi).max(duj * duj + dvj * dvj);
-            let level = mip_level(rho2);
-            *dp = z as f32;
-            *rp = sh.texture.sample(tu, tv, level) * sh.gain + sh.bias;
+            let wrow = sh.w[1] * jf + sh.w[2];
+            let urow = sh.u[1] * jf + sh.u[2];
+            let vrow = sh.v[1] * jf + sh.v[2];
+            for (k, (rp, dp)) in rad.iter_mut().zip(depth.iter_mut()).enumerate() {
+                let i = (a + k) as f64;
+                let winv = sh.w[0] * i + wrow;
+                if winv.is_nan() || winv <= 0.0 {
+                    *dp = f32::INFINITY;
+                    *rp = background;
+                    continue;
+                }
+                let z = 1.0 / winv;
+                let su = sh.u[0] * i + urow;
+                let sv = sh.v[0] * i + vrow;
+                let tu = su * z - sh.cu;
+                let tv = sv * z - sh.cv;
+                // screen-space texel footprint: d(tu)/di = z (u_i - z su w_i), ...
+                let zs = z * z;
+                let dui = z * sh.u[0] - zs * su * sh.w[0];
+                let dvi = z * sh.v[0] - zs * sv * sh.w[0];
+                let duj = z * sh.u[1] - zs * su * sh.w[1];
+                let dvj = z * sh.v[1] - zs * sv * sh.w[1];
+                let rho2 = (dui * dui + dvi * dvi).max(duj * duj + dvj * dvj);
+                *dp = z as f32;
+                *rp = sh.texture.sample(tu, tv, mip_level(rho2)) * sh.gain + sh.bias;
+            }
+            a = b;
         }
     }
 }

@@ -14,9 +14,6 @@ use super::rng::Rng;
 /// Side of every texture in the bank, texels.
 pub const TEXTURE_SIZE: usize = 512;
 const LOG2_SIZE: u32 = 9;
-/// Added to texel coordinates before truncating them: a multiple of the
-/// texture size, large enough for any surface (2^30 texels).
-const WRAP_SHIFT: f64 = (1u64 << 30) as f64;
 /// Variants baked per [`TextureKind`].
 pub const VARIANTS: usize = 8;
 
@@ -107,27 +104,24 @@ impl Texture {
     }
 
     /// Bilinear sample at level-0 texel coordinates `(u, v)` (texel centres
-    /// at `+0.5`) from mip `level`, wrapping around the edges.
+    /// at `+0.5`) from mip `level`, wrapping around the edges; weights are
+    /// quantised to 1/256 of a texel.
     #[inline(always)]
     pub fn sample(&self, u: f64, v: f64, level: usize) -> f32 {
         let level = level.min(LOG2_SIZE as usize);
         let size = TEXTURE_SIZE >> level;
         let mask = size - 1;
-        // 2^-level straight from the exponent bits (no division)
-        let scale = f64::from_bits((1023 - level as u64) << 52);
-        // shift by a multiple of every level's size so truncation is floor
-        // (f64::floor is a libm call on baseline x86-64)
-        let x = u * scale - 0.5 + WRAP_SHIFT;
-        let y = v * scale - 0.5 + WRAP_SHIFT;
-        if !(x >= 0.0 && y >= 0.0 && x < 2.0 * WRAP_SHIFT && y < 2.0 * WRAP_SHIFT) {
-            return self.mean();
-        }
-        let xi = x as i64;
-        let yi = y as i64;
-        let ax = (x - xi as f64) as f32;
-        let ay = (y - yi as f64) as f32;
-        let x0 = xi as usize & mask;
-        let y0 = yi as usize & mask;
+        // 8 fractional bits of fixed point, rounded by the 1.5 * 2^52 trick
+        // (the low mantissa bits then hold the integer in two's complement:
+        // cheaper than a saturating cast); the arithmetic shift floors
+        // negative coordinates too and masking wraps, so even far-off or NaN
+        // coordinates index safely
+        let x = (fixed8(u) >> level) - 128;
+        let y = (fixed8(v) >> level) - 128;
+        let ax = (x & 255) as f32 * (1.0 / 256.0);
+        let ay = (y & 255) as f32 * (1.0 / 256.0);
+        let x0 = (x >> 8) as usize & mask;
+        let y0 = (y >> 8) as usize & mask;
         let x1 = (x0 + 1) & mask;
         let y1 = (y0 + 1) & mask;
         let base = self.offsets[level];
@@ -152,6 +146,14 @@ impl Texture {
     pub fn mean(&self) -> f32 {
         self.data[self.offsets[LOG2_SIZE as usize]] as f32
     }
+}
+
+/// `round(x * 256)` as an integer, exact for `|x| < 2^23` texels and
+/// wrapping (never failing) beyond.
+#[inline(always)]
+fn fixed8(x: f64) -> i64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    ((x * 256.0 + MAGIC).to_bits() as u32 as i32) as i64
 }
 
 static BANK: [OnceLock<Texture>; TextureKind::ALL.len() * VARIANTS] =
