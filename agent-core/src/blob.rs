@@ -146,7 +146,6 @@ impl<'a> Reader<'a> {
     }
 
     /// Reads one i8 tensor of exactly `dst.len()` elements.
-    #[allow(dead_code)]
     pub(crate) fn i8s(&mut self, dst: &mut [i8]) -> Result<(), Error> {
         self.len_prefix(dst.len())?;
         let (data, rest) = self
@@ -222,7 +221,6 @@ impl<'a> Writer<'a> {
     }
 
     /// Writes one i8 tensor.
-    #[allow(dead_code)]
     pub(crate) fn i8s(&mut self, t: &[i8]) -> Result<(), Error> {
         self.len_prefix(t.len())?;
         for v in t {

@@ -1,0 +1,525 @@
+//! The int8 path: the folded network of [`crate::folded`] with
+//! per-output-channel symmetric int8 weights, int16 activations, int32
+//! accumulation and f32 requantisation (W8A16); the per-keypoint part
+//! (LayerNorm scale, scores, softmax, pooling: about 450 flops per keypoint
+//! after folding) stays f32, as the Cortex-M4F/M7 have FPUs.
+//!
+//! Why int16 activations: with int8 weights *and* int8 activations the
+//! logit error of a randomly initialised policy was about twice as large
+//! (1.6% action disagreement on the hardest seed, mostly from the pooled
+//! keypoint features, which carry a large common offset); int16 activations
+//! cost nothing extra on the targets (x86 `pmaddwd` and Cortex-M `SMLAD`
+//! multiply 16-bit lanes anyway, int8 activations would be widened first).
+//! The blob stays int8 (weights are 93% of it).
+//!
+//! Quantisation, for a layer `y = W x + b` with activation scale `a_i` per
+//! input feature (the export uses one scale per layer input: `a = 4 x
+//! max |x|` over the calibration set [`calibrate`], at least `clip` for
+//! the statistics, divided by 32767; the format allows per-feature scales):
+//! the scales are folded into the weight columns, `W~[o][i] = W[o][i] a_i`,
+//! then each output row is quantised symmetrically, `s_o = max_i
+//! |W~[o][i]| / 127`, `qW = round(W~ / s_o)`, and the bias is corrected
+//! for the mean rounding error over the calibration set, `b'_o = b_o -
+//! sum_i (s_o qW[o][i] / a_i - W[o][i]) mean(x_i)` (Nagel et al. 2019).
+//! At run time `q_i = clamp(round(x_i / a_i), -32767, 32767)`, `acc_o =
+//! sum_i qW[o][i] q_i` (int32; at most 256 * 128 * 32768 < 2^31, so no
+//! blob can overflow it) and `y_o = s_o acc_o + b'_o`. The hidden layers
+//! requantise straight into the next layer's scale with one multiply-add per
+//! channel, `q'_o = clamp(round(mul_o acc_o + add_o), 0, 32767)` (`mul_o =
+//! s_o / a'_o`, `add_o = b'_o / a'_o`; the lower bound 0 is the ReLU). The
+//! logit layer outputs `s_o acc_o + b'_o` in f32.
+
+use crate::blob::{payload, Reader, Writer};
+use crate::dims::*;
+use crate::folded::{FoldedF32, KeypointFold, Scratch};
+use crate::model::{Header, Quantisation};
+use crate::observation::Observation;
+use crate::Error;
+
+/// Names and lengths of the int8 blob tensors, in blob order (`(i8)`: one
+/// byte per element, otherwise f32).
+pub const INT8_TENSORS: [(&str, usize); 15] = [
+    ("kp_r", KP_FEATURES * KP_FEATURES),
+    ("kp_d", KP_FEATURES),
+    ("kp_c_perp2", 1),
+    ("kp_pi", (KP_FEATURES + 1) * N_QH),
+    ("in_inv_scale", FOLDED_IN),
+    ("w1 (i8)", HIDDEN * FOLDED_IN),
+    ("mul1", HIDDEN),
+    ("add1", HIDDEN),
+    ("add1_kp", HIDDEN),
+    ("w2 (i8)", HIDDEN * HIDDEN),
+    ("mul2", HIDDEN),
+    ("add2", HIDDEN),
+    ("w3 (i8)", N_LOGITS * HIDDEN),
+    ("mul3", N_LOGITS),
+    ("add3", N_LOGITS),
+];
+
+/// Upper bound on the size of an int8 blob (about 97 KiB for the reference
+/// dimensions; exact size: [`encode_int8`]'s return value).
+pub const INT8_BLOB_MAX_LEN: usize = {
+    let mut n = crate::blob::PREAMBLE_LEN + crate::blob::HEADER_MAX_LEN + crate::blob::TRAILER_LEN;
+    let mut i = 0;
+    while i < INT8_TENSORS.len() {
+        let elem = if i == 5 || i == 9 || i == 12 { 1 } else { 4 };
+        n += crate::blob::varint_len(INT8_TENSORS[i].1) + elem * INT8_TENSORS[i].1;
+        i += 1;
+    }
+    n
+};
+
+/// Activation statistics recorded by [`calibrate`]: max absolute value and
+/// mean per first-layer input feature and per hidden unit (means of the 64
+/// pooled features only over observations with keypoints).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calibration {
+    /// Max |x| per folded first-layer input (24 stats, then 64 pooled values).
+    pub input_max: [f32; FOLDED_IN],
+    /// Mean per folded first-layer input.
+    pub input_mean: [f32; FOLDED_IN],
+    /// Max first hidden activation per unit (post-ReLU).
+    pub h1_max: [f32; HIDDEN],
+    /// Mean first hidden activation per unit.
+    pub h1_mean: [f32; HIDDEN],
+    /// Max second hidden activation per unit (post-ReLU).
+    pub h2_max: [f32; HIDDEN],
+    /// Mean second hidden activation per unit.
+    pub h2_mean: [f32; HIDDEN],
+    /// Observations seen.
+    pub count: u32,
+    /// Observations with at least one keypoint.
+    pub count_with_keypoints: u32,
+}
+
+/// The int8 actor (about 99 KiB).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelInt8 {
+    /// Blob header (quantisation [`Quantisation::Int8`]).
+    pub header: Header,
+    /// Per-keypoint f32 constants.
+    pub kp: KeypointFold,
+    /// `1 / a_i` of the first-layer inputs.
+    pub in_inv_scale: [f32; FOLDED_IN],
+    /// First layer weights.
+    pub w1: [[i8; FOLDED_IN]; HIDDEN],
+    /// First layer requantisation multiplier.
+    pub mul1: [f32; HIDDEN],
+    /// First layer requantisation offset without keypoints.
+    pub add1: [f32; HIDDEN],
+    /// First layer requantisation offset with keypoints.
+    pub add1_kp: [f32; HIDDEN],
+    /// Second layer weights.
+    pub w2: [[i8; HIDDEN]; HIDDEN],
+    /// Second layer requantisation multiplier.
+    pub mul2: [f32; HIDDEN],
+    /// Second layer requantisation offset.
+    pub add2: [f32; HIDDEN],
+    /// Logit layer weights.
+    pub w3: [[i8; HIDDEN]; N_LOGITS],
+    /// Logit scale `s_o`.
+    pub mul3: [f32; N_LOGITS],
+    /// Logit bias.
+    pub add3: [f32; N_LOGITS],
+}
+
+/// Largest int16 magnitude used for the first-layer input.
+const I16_MAX: f32 = 32767.0;
+
+/// Calibrated ranges are widened by this factor, so observations beyond
+/// the calibration set rarely saturate (int16 keeps 2^13 levels below the
+/// calibrated maximum).
+const HEADROOM: f32 = 4.0;
+
+/// Floor of an activation range, so unseen features get a finite scale.
+const MIN_RANGE: f32 = 1e-6;
+
+/// Records activation statistics of the folded f32 network over
+/// observations (the export step; on the host typically a few thousand
+/// observations recorded from VO runs). Errors with
+/// [`Error::NoCalibrationData`] on an empty iterator.
+pub fn calibrate<'o, const K: usize, I>(
+    folded: &FoldedF32,
+    observations: I,
+    scratch: &mut Scratch<K>,
+) -> Result<Calibration, Error>
+where
+    I: IntoIterator<Item = &'o Observation<K>>,
+{
+    let mut max_in = [0.0f32; FOLDED_IN];
+    let mut max1 = [0.0f32; HIDDEN];
+    let mut max2 = [0.0f32; HIDDEN];
+    let mut sum_in = [0.0f64; FOLDED_IN];
+    let mut sum1 = [0.0f64; HIDDEN];
+    let mut sum2 = [0.0f64; HIDDEN];
+    let (mut count, mut count_kp) = (0u32, 0u32);
+    let upd = |m: &mut [f32], s: &mut [f64], x: &[f32]| {
+        for ((mv, sv), xv) in m.iter_mut().zip(s.iter_mut()).zip(x) {
+            *mv = mv.max(libm::fabsf(*xv));
+            *sv += f64::from(*xv);
+        }
+    };
+    for obs in observations {
+        let _ = folded.logits(obs, scratch);
+        let (stats, pooled) = scratch.t.split_at(N_STATS);
+        upd(&mut max_in[..N_STATS], &mut sum_in[..N_STATS], stats);
+        if !obs.keypoints.is_empty() {
+            upd(&mut max_in[N_STATS..], &mut sum_in[N_STATS..], pooled);
+            count_kp = count_kp.saturating_add(1);
+        }
+        upd(&mut max1, &mut sum1, &scratch.h1);
+        upd(&mut max2, &mut sum2, &scratch.h2);
+        count = count.saturating_add(1);
+    }
+    if count == 0 {
+        return Err(Error::NoCalibrationData);
+    }
+    let mean = |s: f64, n: u32| {
+        if n == 0 {
+            0.0
+        } else {
+            (s / f64::from(n)) as f32
+        }
+    };
+    Ok(Calibration {
+        input_max: max_in,
+        input_mean: core::array::from_fn(|i| {
+            mean(sum_in[i], if i < N_STATS { count } else { count_kp })
+        }),
+        h1_max: max1,
+        h1_mean: core::array::from_fn(|i| mean(sum1[i], count)),
+        h2_max: max2,
+        h2_mean: core::array::from_fn(|i| mean(sum2[i], count)),
+        count,
+        count_with_keypoints: count_kp,
+    })
+}
+
+/// Activation scale of a calibrated range, with [`HEADROOM`].
+#[inline]
+fn act_scale(max: f32) -> f32 {
+    HEADROOM * max.max(MIN_RANGE) / I16_MAX
+}
+
+/// Quantises one layer: writes `qW` and `s_o` per row and returns per row
+/// the expected output error `sum_i (dequantised W - W)[o][i] mean_i` over
+/// the inputs `bias_inputs` (the bias correction of Nagel et al. 2019).
+fn quantise_layer<const I: usize, const O: usize>(
+    w: &[[f32; I]; O],
+    in_scale: &[f32; I],
+    in_mean: &[f32; I],
+    bias_inputs: core::ops::Range<usize>,
+    qw: &mut [[i8; I]; O],
+    s_out: &mut [f32; O],
+) -> [f32; O] {
+    let mut err = [0.0f32; O];
+    for (((row, qrow), s), e) in w
+        .iter()
+        .zip(qw.iter_mut())
+        .zip(s_out.iter_mut())
+        .zip(err.iter_mut())
+    {
+        let maxw = row
+            .iter()
+            .zip(in_scale)
+            .fold(0.0f32, |m, (&wv, &a)| m.max(libm::fabsf(wv * a)));
+        *s = if maxw > 0.0 { maxw / 127.0 } else { 1.0 };
+        let mut acc = 0.0f64;
+        for (i, ((q, &wv), &a)) in qrow.iter_mut().zip(row).zip(in_scale).enumerate() {
+            *q = libm::roundf((wv * a / *s).clamp(-127.0, 127.0)) as i8;
+            if bias_inputs.contains(&i) {
+                let deq = f64::from(*q) * f64::from(*s) / f64::from(a);
+                acc += (deq - f64::from(wv)) * f64::from(in_mean.get(i).copied().unwrap_or(0.0));
+            }
+        }
+        *e = acc as f32;
+    }
+    err
+}
+
+/// Quantises a folded model with calibrated activation statistics into
+/// `out` (no allocation). Each layer input gets one activation scale
+/// (`4 x` the calibrated max over its features, or the normaliser clip for
+/// the statistics, whichever is larger, over 32767), biases are corrected
+/// for the mean weight-rounding error. Errors: [`Error::NonFinite`] if a
+/// calibration value is not finite, and those of [`Header::validate`].
+pub fn quantize_int8(
+    folded: &FoldedF32,
+    header: &Header,
+    cal: &Calibration,
+    out: &mut ModelInt8,
+) -> Result<(), Error> {
+    let all = cal
+        .input_max
+        .iter()
+        .chain(&cal.h1_max)
+        .chain(&cal.h2_max)
+        .chain(&cal.input_mean)
+        .chain(&cal.h1_mean)
+        .chain(&cal.h2_mean);
+    if all.clone().any(|v| !v.is_finite()) {
+        return Err(Error::NonFinite);
+    }
+    header.validate()?;
+    out.header = *header;
+    out.header.quantisation = Quantisation::Int8;
+    out.header.normaliser = folded.normaliser;
+    out.header.grid_cell_px = folded.grid_cell_px;
+    out.header.layer_norm_eps = folded.kp.ln_eps;
+    out.kp = folded.kp.clone();
+    let max_of = |x: &[f32]| x.iter().fold(0.0f32, |m, &v| m.max(v));
+    let a_in = [act_scale(max_of(&cal.input_max[N_STATS..])).max(folded.normaliser.clip / I16_MAX);
+        FOLDED_IN];
+    let a1 = [act_scale(max_of(&cal.h1_max)); HIDDEN];
+    let a2 = [act_scale(max_of(&cal.h2_max)); HIDDEN];
+    for (inv, a) in out.in_inv_scale.iter_mut().zip(&a_in) {
+        *inv = 1.0 / a;
+    }
+    let mut s1 = [0.0f32; HIDDEN];
+    // Without keypoints the pooled inputs are exactly 0: correct with the
+    // statistics only. The kp-bias correction covers all inputs.
+    let mut scratch = [[0i8; FOLDED_IN]; HIDDEN];
+    let e1_stats = quantise_layer(
+        &folded.w1,
+        &a_in,
+        &cal.input_mean,
+        0..N_STATS,
+        &mut scratch,
+        &mut s1,
+    );
+    let e1_all = quantise_layer(
+        &folded.w1,
+        &a_in,
+        &cal.input_mean,
+        0..FOLDED_IN,
+        &mut out.w1,
+        &mut s1,
+    );
+    for o in 0..HIDDEN {
+        out.mul1[o] = s1[o] / a1[o];
+        out.add1[o] = (folded.b1[o] - e1_stats[o]) / a1[o];
+        out.add1_kp[o] = (folded.b1_kp[o] - e1_all[o]) / a1[o];
+    }
+    let mut s2 = [0.0f32; HIDDEN];
+    let e2 = quantise_layer(
+        &folded.w2,
+        &a1,
+        &cal.h1_mean,
+        0..HIDDEN,
+        &mut out.w2,
+        &mut s2,
+    );
+    for o in 0..HIDDEN {
+        out.mul2[o] = s2[o] / a2[o];
+        out.add2[o] = (folded.b2[o] - e2[o]) / a2[o];
+    }
+    let e3 = quantise_layer(
+        &folded.w3,
+        &a2,
+        &cal.h2_mean,
+        0..HIDDEN,
+        &mut out.w3,
+        &mut out.mul3,
+    );
+    for ((a, b), e) in out.add3.iter_mut().zip(&folded.b3).zip(&e3) {
+        *a = b - e;
+    }
+    Ok(())
+}
+
+/// Integer dot product of int8 weights with int16 activations (int32
+/// accumulation: at most 88 * 127 * 32767 < 2^31).
+#[inline]
+fn dot_i8_i16(a: &[i8], b: &[i16]) -> i32 {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| i32::from(x) * i32::from(y))
+        .sum()
+}
+
+/// Hidden layer: int8 in, int8 out, ReLU in the clamp.
+#[inline]
+fn hidden_i8<const I: usize, const O: usize>(
+    w: &[[i8; I]; O],
+    mul: &[f32; O],
+    add: &[f32; O],
+    x: &[i16; I],
+    y: &mut [i16; O],
+) {
+    for (((yo, row), m), a) in y.iter_mut().zip(w).zip(mul).zip(add) {
+        let v = (*m * dot_i8_i16(row, x) as f32 + a).clamp(0.0, I16_MAX);
+        *yo = (v + 0.5) as i16;
+    }
+}
+
+impl ModelInt8 {
+    /// Zeroed model (usable in a `static`).
+    pub const fn zeroed() -> Self {
+        ModelInt8 {
+            header: Header::new(
+                Quantisation::Int8,
+                crate::model::Provenance {
+                    config_hash: 0,
+                    training_steps: 0,
+                },
+            ),
+            kp: KeypointFold::zeroed(),
+            in_inv_scale: [1.0; FOLDED_IN],
+            w1: [[0; FOLDED_IN]; HIDDEN],
+            mul1: [0.0; HIDDEN],
+            add1: [0.0; HIDDEN],
+            add1_kp: [0.0; HIDDEN],
+            w2: [[0; HIDDEN]; HIDDEN],
+            mul2: [0.0; HIDDEN],
+            add2: [0.0; HIDDEN],
+            w3: [[0; HIDDEN]; N_LOGITS],
+            mul3: [0.0; N_LOGITS],
+            add3: [0.0; N_LOGITS],
+        }
+    }
+
+    /// Logits of the int8 network (layout of [`crate::forward_f32_logits`]).
+    pub fn logits<const K: usize>(
+        &self,
+        obs: &Observation<K>,
+        scratch: &mut Scratch<K>,
+    ) -> [f32; N_LOGITS] {
+        let stats = self.header.normaliser.apply(&obs.stats);
+        let mut ybar = [0.0f32; N_QH * (KP_FEATURES + 1)];
+        let any = self.kp.pool(obs, &mut scratch.y, &mut ybar);
+        let t = stats.iter().chain(&ybar);
+        for ((q, &x), inv) in scratch.qt.iter_mut().zip(t).zip(&self.in_inv_scale) {
+            *q = libm::roundf((x * inv).clamp(-I16_MAX, I16_MAX)) as i16;
+        }
+        let add1 = if any { &self.add1_kp } else { &self.add1 };
+        for (((yo, row), m), a) in scratch
+            .q1
+            .iter_mut()
+            .zip(&self.w1)
+            .zip(&self.mul1)
+            .zip(add1)
+        {
+            let v = (*m * dot_i8_i16(row, &scratch.qt) as f32 + a).clamp(0.0, I16_MAX);
+            *yo = (v + 0.5) as i16;
+        }
+        hidden_i8(
+            &self.w2,
+            &self.mul2,
+            &self.add2,
+            &scratch.q1,
+            &mut scratch.q2,
+        );
+        let mut out = [0.0f32; N_LOGITS];
+        for (((o, row), m), a) in out.iter_mut().zip(&self.w3).zip(&self.mul3).zip(&self.add3) {
+            *o = *m * dot_i8_i16(row, &scratch.q2) as f32 + a;
+        }
+        out
+    }
+
+    /// Deterministic decisions (argmax per head, grid via the blob table).
+    pub fn decide<const K: usize>(
+        &self,
+        obs: &Observation<K>,
+        scratch: &mut Scratch<K>,
+    ) -> vo_core::Decisions {
+        crate::policy::Action::argmax(&self.logits(obs, scratch))
+            .decisions(&self.header.grid_cell_px)
+    }
+
+    /// Sampled decisions (each head from its softmax, caller's RNG).
+    pub fn decide_sampled<const K: usize, R: crate::policy::Rng + ?Sized>(
+        &self,
+        obs: &Observation<K>,
+        scratch: &mut Scratch<K>,
+        rng: &mut R,
+    ) -> vo_core::Decisions {
+        crate::policy::Action::sample(&self.logits(obs, scratch), rng)
+            .decisions(&self.header.grid_cell_px)
+    }
+
+    fn f32_tensors(&self) -> [&[f32]; 12] {
+        [
+            self.kp.r.as_flattened(),
+            &self.kp.d,
+            core::slice::from_ref(&self.kp.c_perp2),
+            self.kp.pi.as_flattened(),
+            &self.in_inv_scale,
+            &self.mul1,
+            &self.add1,
+            &self.add1_kp,
+            &self.mul2,
+            &self.add2,
+            &self.mul3,
+            &self.add3,
+        ]
+    }
+}
+
+/// Writes an int8 blob of `model` into `out`; returns the bytes written
+/// ([`INT8_BLOB_MAX_LEN`] always suffices).
+pub fn encode_int8(model: &ModelInt8, out: &mut [u8]) -> Result<usize, Error> {
+    model.header.validate()?;
+    if model
+        .f32_tensors()
+        .iter()
+        .any(|t| t.iter().any(|v| !v.is_finite()))
+    {
+        return Err(Error::NonFinite);
+    }
+    let mut h = model.header;
+    h.quantisation = Quantisation::Int8;
+    let mut w = Writer::start(out, &h)?;
+    w.f32s(model.kp.r.as_flattened())?;
+    w.f32s(&model.kp.d)?;
+    w.f32s(core::slice::from_ref(&model.kp.c_perp2))?;
+    w.f32s(model.kp.pi.as_flattened())?;
+    w.f32s(&model.in_inv_scale)?;
+    w.i8s(model.w1.as_flattened())?;
+    w.f32s(&model.mul1)?;
+    w.f32s(&model.add1)?;
+    w.f32s(&model.add1_kp)?;
+    w.i8s(model.w2.as_flattened())?;
+    w.f32s(&model.mul2)?;
+    w.f32s(&model.add2)?;
+    w.i8s(model.w3.as_flattened())?;
+    w.f32s(&model.mul3)?;
+    w.f32s(&model.add3)?;
+    w.finish()
+}
+
+/// Decodes an int8 blob into `model` (no allocation). Error order as for
+/// [`crate::blob::decode_f32`]; non-positive input scales or multipliers
+/// are [`Error::InvalidValue`].
+pub fn decode_int8(bytes: &[u8], model: &mut ModelInt8) -> Result<(), Error> {
+    let payload = payload(bytes)?;
+    let (header, mut r) = Reader::open(payload, Quantisation::Int8)?;
+    r.f32s(model.kp.r.as_flattened_mut())?;
+    r.f32s(&mut model.kp.d)?;
+    r.f32s(core::slice::from_mut(&mut model.kp.c_perp2))?;
+    r.f32s(model.kp.pi.as_flattened_mut())?;
+    r.f32s(&mut model.in_inv_scale)?;
+    r.i8s(model.w1.as_flattened_mut())?;
+    r.f32s(&mut model.mul1)?;
+    r.f32s(&mut model.add1)?;
+    r.f32s(&mut model.add1_kp)?;
+    r.i8s(model.w2.as_flattened_mut())?;
+    r.f32s(&mut model.mul2)?;
+    r.f32s(&mut model.add2)?;
+    r.i8s(model.w3.as_flattened_mut())?;
+    r.f32s(&mut model.mul3)?;
+    r.f32s(&mut model.add3)?;
+    r.finish()?;
+    let positive = model
+        .in_inv_scale
+        .iter()
+        .chain(&model.mul1)
+        .chain(&model.mul2)
+        .chain(&model.mul3)
+        .all(|&v| v > 0.0);
+    if !positive || model.kp.c_perp2 < 0.0 {
+        return Err(Error::InvalidValue);
+    }
+    model.header = header;
+    model.kp.ln_eps = header.layer_norm_eps;
+    Ok(())
+}
