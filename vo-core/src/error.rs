@@ -18,6 +18,11 @@ pub enum Error {
     ImageSizeMismatch,
     /// A configuration value is out of range (e.g. an unknown grid cell size).
     InvalidConfig,
+    /// Ground-truth initialisation is configured but the frame came without
+    /// a ground-truth pose.
+    MissingGroundTruth,
+    /// The storage buffer given to the VO is smaller than it needs.
+    StorageTooSmall,
 }
 
 impl core::fmt::Display for Error {
@@ -30,6 +35,8 @@ impl core::fmt::Display for Error {
             Error::InvalidImage => "invalid image buffer",
             Error::ImageSizeMismatch => "image size does not match the configured camera",
             Error::InvalidConfig => "invalid configuration value",
+            Error::MissingGroundTruth => "ground-truth initialisation needs a ground-truth pose",
+            Error::StorageTooSmall => "storage buffer too small for the image size",
         };
         f.write_str(s)
     }

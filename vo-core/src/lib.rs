@@ -10,19 +10,34 @@
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+// `!(x > t)` is deliberate throughout: it also rejects NaN, which input data may hold.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// numeric kernels index several arrays with one loop counter
+#![allow(clippy::needless_range_loop)]
 
 pub mod camera;
+pub mod config;
 pub mod decision;
+pub mod depth_filter;
 pub mod error;
+pub mod fast;
 pub mod geometry;
+pub mod heuristic;
 pub mod image;
+pub mod linalg;
+pub mod optimize;
+pub mod patch;
+pub mod pyramid;
 pub mod report;
 pub mod umeyama;
+pub mod vo;
 
 pub use camera::{Camera, Distortion};
+pub use config::{Config, InitMode, KeyframeHeuristic};
 pub use decision::{Decisions, GRID_CELL_SIZES};
 pub use error::Error;
 pub use geometry::{Se3, Sim3, So3, Vec2, Vec3};
 pub use image::ImageView;
 pub use report::{FrameReport, Keypoint, Stage, MAP_STATS};
 pub use umeyama::umeyama;
+pub use vo::{storage_bytes, Vo, MAX_STORAGE_BYTES, STATE_BYTES};

@@ -77,6 +77,11 @@ pub struct FrameReport<const K: usize = DEFAULT_KEYPOINTS> {
     pub decided_by_caller: bool,
     /// Keyframes in the local map after this frame.
     pub keyframes_in_map: u16,
+    /// Landmark inliers of the pose optimisation at this frame (0 when it
+    /// did not run).
+    pub inliers: u16,
+    /// Landmarks of the previous frame lost at this frame.
+    pub lost: u16,
 }
 
 impl<const K: usize> FrameReport<K> {

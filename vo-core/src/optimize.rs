@@ -1,0 +1,253 @@
+//! Gauss-Newton refinement: motion-only pose optimisation with a robust
+//! (Huber) reprojection cost, and structure-only point refinement.
+
+use crate::camera::Camera;
+use crate::geometry::{Se3, Vec2, Vec3, Vec6};
+use crate::linalg::{accumulate, solve_spd, symmetrize};
+
+/// Huber weight of a residual of norm `r` for threshold `k`.
+#[inline]
+fn huber_weight(r: f64, k: f64) -> f64 {
+    if r <= k {
+        1.0
+    } else {
+        k / r
+    }
+}
+
+/// Robust cost of the pose `t_c_w` over the correspondences.
+fn pose_cost(cam: &Camera, t_c_w: &Se3, points: &[Vec3], pixels: &[Vec2], k: f64, cut: f64) -> f64 {
+    let mut cost = 0.0;
+    for (p, uv) in points.iter().zip(pixels.iter()) {
+        let r = match cam.project(&t_c_w.transform(p)) {
+            Some(q) => (uv - q).norm(),
+            None => cut,
+        };
+        let r = r.min(cut);
+        cost += if r <= k {
+            0.5 * r * r
+        } else {
+            k * (r - 0.5 * k)
+        };
+    }
+    cost
+}
+
+/// Motion-only optimisation of `T_cam_world` minimising the Huber cost of the
+/// reprojection errors of world `points` observed at `pixels`, then the same
+/// with residuals above `outlier_px` switched off (Huber alone stays biased by
+/// gross outliers). Returns `None` when the system is degenerate (fewer than 3
+/// usable points) or non-finite.
+pub fn optimize_pose(
+    cam: &Camera,
+    t_c_w: &Se3,
+    points: &[Vec3],
+    pixels: &[Vec2],
+    huber_px: f64,
+    outlier_px: f64,
+    iterations: u32,
+) -> Option<Se3> {
+    let t = gauss_newton(
+        cam,
+        t_c_w,
+        points,
+        pixels,
+        huber_px,
+        f64::INFINITY,
+        iterations,
+    )?;
+    gauss_newton(
+        cam,
+        &t,
+        points,
+        pixels,
+        huber_px,
+        outlier_px.max(huber_px),
+        iterations,
+    )
+}
+
+fn gauss_newton(
+    cam: &Camera,
+    t_c_w: &Se3,
+    points: &[Vec3],
+    pixels: &[Vec2],
+    huber_px: f64,
+    cut: f64,
+    iterations: u32,
+) -> Option<Se3> {
+    let mut t = *t_c_w;
+    let mut cost = pose_cost(cam, &t, points, pixels, huber_px, cut);
+    for _ in 0..iterations {
+        let mut h = [[0.0f64; 6]; 6];
+        let mut g = [0.0f64; 6];
+        let mut used = 0usize;
+        for (p, uv) in points.iter().zip(pixels.iter()) {
+            let pc = t.transform(p);
+            let Some((q, jp)) = cam.project_with_jacobian(&pc) else {
+                continue;
+            };
+            let r = uv - q;
+            let rn = r.norm();
+            if rn > cut {
+                continue;
+            }
+            let w = huber_weight(rn, huber_px);
+            // d(pc)/d(xi) = [I | -hat(pc)] for the left perturbation exp(xi) * T
+            for row in 0..2 {
+                let (a, b, c) = (jp[(row, 0)], jp[(row, 1)], jp[(row, 2)]);
+                let j = [
+                    -a,
+                    -b,
+                    -c,
+                    -(b * -pc.z + c * pc.y),
+                    -(a * pc.z + c * -pc.x),
+                    -(a * -pc.y + b * pc.x),
+                ];
+                accumulate(&mut h, &mut g, &j, r[row], w);
+            }
+            used += 1;
+        }
+        if used < 3 {
+            return None;
+        }
+        symmetrize(&mut h);
+        let neg_g = g.map(|v| -v);
+        let dx = solve_spd(&h, &neg_g)?;
+        let xi = Vec6::from_column_slice(&dx);
+        let cand = Se3::exp(&xi) * t;
+        let c_new = pose_cost(cam, &cand, points, pixels, huber_px, cut);
+        if !(c_new <= cost) {
+            break;
+        }
+        t = cand;
+        cost = c_new;
+        if xi.norm_squared() < 1e-18 {
+            break;
+        }
+    }
+    t.is_finite().then_some(t)
+}
+
+/// Reprojection error (pixels) of world point `p` seen at `uv` from `t_c_w`.
+pub fn reprojection_error(cam: &Camera, t_c_w: &Se3, p: &Vec3, uv: &Vec2) -> Option<f64> {
+    cam.project(&t_c_w.transform(p)).map(|q| (uv - q).norm())
+}
+
+/// Structure-only refinement of a world point from its observations
+/// `(T_cam_world, pixel)`. `None` when degenerate (the point keeps its value).
+pub fn refine_point(
+    cam: &Camera,
+    obs: &[(Se3, Vec2)],
+    point: &Vec3,
+    iterations: u32,
+) -> Option<Vec3> {
+    if obs.len() < 2 {
+        return None;
+    }
+    let cost = |p: &Vec3| -> f64 {
+        obs.iter()
+            .map(|(t, uv)| match cam.project(&t.transform(p)) {
+                Some(q) => (uv - q).norm_squared(),
+                None => 1e6,
+            })
+            .sum()
+    };
+    let mut p = *point;
+    let mut c = cost(&p);
+    for _ in 0..iterations {
+        let mut h = [[0.0f64; 3]; 3];
+        let mut g = [0.0f64; 3];
+        for (t, uv) in obs {
+            let pc = t.transform(&p);
+            let (q, jp) = cam.project_with_jacobian(&pc)?;
+            let r = uv - q;
+            let jr = jp * t.rotation.matrix();
+            for row in 0..2 {
+                let j = [-jr[(row, 0)], -jr[(row, 1)], -jr[(row, 2)]];
+                accumulate(&mut h, &mut g, &j, r[row], 1.0);
+            }
+        }
+        symmetrize(&mut h);
+        let dx = solve_spd(&h, &g.map(|v| -v))?;
+        let cand = p + Vec3::new(dx[0], dx[1], dx[2]);
+        let cn = cost(&cand);
+        if !(cn <= c) {
+            break;
+        }
+        p = cand;
+        c = cn;
+        if dx.iter().map(|v| v * v).sum::<f64>() < 1e-20 {
+            break;
+        }
+    }
+    p.iter().all(|v| v.is_finite()).then_some(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::So3;
+
+    fn scene() -> (Camera, std::vec::Vec<Vec3>) {
+        let cam = Camera::pinhole(640, 480, 400.0, 400.0, 320.0, 240.0);
+        let mut pts = std::vec::Vec::new();
+        let mut s = 12345u32;
+        for _ in 0..80 {
+            let mut r = || {
+                s ^= s << 13;
+                s ^= s >> 17;
+                s ^= s << 5;
+                (s as f64 / u32::MAX as f64) - 0.5
+            };
+            pts.push(Vec3::new(3.0 * r(), 2.0 * r(), 4.0 + 2.0 * r()));
+        }
+        (cam, pts)
+    }
+
+    #[test]
+    fn pose_optimisation_recovers_pose_despite_outliers() {
+        let (cam, pts) = scene();
+        let truth = Se3::new(
+            So3::exp(&Vec3::new(0.02, -0.05, 0.01)),
+            Vec3::new(0.1, -0.05, 0.2),
+        );
+        let mut px: std::vec::Vec<Vec2> = pts
+            .iter()
+            .map(|p| cam.project(&truth.transform(p)).unwrap())
+            .collect();
+        for k in 0..8 {
+            px[k * 9] += Vec2::new(25.0, -30.0);
+        }
+        let init = Se3::identity();
+        let est = optimize_pose(&cam, &init, &pts, &px, 1.5, 3.0, 30).unwrap();
+        let err = (est.inverse() * truth).log();
+        assert!(err.norm() < 1e-6, "{err:?}");
+        // outliers are clearly separable
+        let bad = reprojection_error(&cam, &est, &pts[0], &px[0]).unwrap();
+        let good = reprojection_error(&cam, &est, &pts[1], &px[1]).unwrap();
+        assert!(bad > 20.0 && good < 0.05, "{bad} {good}");
+        assert!(optimize_pose(&cam, &init, &pts[..2], &px[..2], 1.5, 3.0, 5).is_none());
+    }
+
+    #[test]
+    fn point_refinement_converges() {
+        let (cam, _) = scene();
+        let p = Vec3::new(0.3, -0.2, 3.0);
+        let poses = [
+            Se3::identity(),
+            Se3::new(
+                So3::exp(&Vec3::new(0.0, 0.03, 0.0)),
+                Vec3::new(-0.3, 0.0, 0.0),
+            ),
+            Se3::new(So3::identity(), Vec3::new(0.2, 0.1, 0.0)),
+        ];
+        let obs: std::vec::Vec<(Se3, Vec2)> = poses
+            .iter()
+            .map(|t| (*t, cam.project(&t.transform(&p)).unwrap()))
+            .collect();
+        let r = refine_point(&cam, &obs, &Vec3::new(0.25, -0.1, 3.6), 10).unwrap();
+        assert!((r - p).norm() < 1e-6, "{r:?}");
+        assert!(refine_point(&cam, &obs[..1], &p, 10).is_none());
+    }
+}

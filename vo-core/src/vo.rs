@@ -1,0 +1,1164 @@
+//! The VO pipeline: a semi-direct monocular keyframe VO in the SVO family.
+//!
+//! Per frame: build the pyramid; predict the pose (constant velocity); track
+//! every feature from the previous frame with pyramidal KLT (coarse to fine);
+//! optimise the pose on the landmarks with a Huber cost and drop outliers;
+//! check tracking quality; update the depth seeds and promote converged ones
+//! to landmarks; decide on a keyframe (caller or heuristic); at keyframes
+//! refine the landmarks' structure over the keyframe window, store
+//! relocalisation patches and detect new features in empty grid cells.
+//!
+//! All state is in fixed-capacity buffers; the two image pyramids live in a
+//! caller-provided byte storage `S` (a `Vec<u8>` on a host, a static array on
+//! firmware) so a host never builds megabytes on its stack.
+
+use heapless::Vec as HVec;
+
+use crate::camera::Camera;
+use crate::config::{Config, InitMode, KeyframeHeuristic};
+use crate::decision::{Decisions, GRID_CELL_SIZES};
+use crate::depth_filter::{depth_from_triangulation, Seed, SeedUpdate};
+use crate::error::Error;
+use crate::fast::{detect_grid, Grid, MAX_CELLS};
+use crate::geometry::{Se3, Vec2, Vec3};
+use crate::heuristic::{dso_keyframe, svo_keyframe, DsoInputs, SvoInputs};
+use crate::image::ImageView;
+use crate::optimize::{optimize_pose, refine_point, reprojection_error};
+use crate::patch::{
+    dequantise, extract_bordered, quantise, track_pyramidal, track_with_references, Bordered,
+    KltSettings, BORDERED,
+};
+use crate::pyramid::{
+    build_pyramid, levels, pyramid_bytes, to_level, Level, LEVELS, MAX_HEIGHT, MAX_WIDTH, MIN_SIDE,
+};
+use crate::report::{FrameReport, Keypoint, Stage, DEFAULT_KEYPOINTS, MAP_STATS, MAX_INV_DEPTH};
+
+/// Capacity of tracked features (landmarks plus depth seeds).
+pub const MAX_FEATURES: usize = 400;
+/// Capacity of the local keyframe map.
+pub const MAX_KEYFRAMES: usize = 16;
+/// Keyframe observations kept per landmark (the refinement window).
+pub const MAX_OBS: usize = 4;
+/// Recent keyframes kept for relocalisation.
+pub const RELOC_KEYFRAMES: usize = 3;
+/// Landmarks stored per relocalisation keyframe.
+pub const RELOC_FEATURES: usize = 80;
+/// Pyramid levels of the stored relocalisation patches.
+const RELOC_LEVELS: usize = 3;
+/// Squared KLT convergence step (pixels^2).
+const KLT_MIN_UPDATE_SQ: f32 = 0.03 * 0.03;
+
+/// Bytes of image storage the VO needs for a `width x height` camera (two
+/// pyramids: current and previous frame).
+pub const fn storage_bytes(width: usize, height: usize) -> usize {
+    2 * pyramid_bytes(width, height)
+}
+
+/// Image storage for the largest supported image (1280x512): 1,740,800 bytes.
+pub const MAX_STORAGE_BYTES: usize = storage_bytes(MAX_WIDTH, MAX_HEIGHT);
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    /// Tracked during initialisation, not yet triangulated.
+    Init,
+    /// A depth seed (no converged depth yet).
+    Seed,
+    /// A landmark with a world position.
+    Landmark,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Obs {
+    kf: u32,
+    px: Vec2,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Feature {
+    kind: Kind,
+    /// Position in the last processed frame (level-0 pixels).
+    px: Vec2,
+    /// Position at the last keyframe (or at creation): disparity reference.
+    px_ref: Vec2,
+    /// World position of a landmark.
+    point: Vec3,
+    seed: Seed,
+    obs: [Obs; MAX_OBS],
+    n_obs: u8,
+}
+
+impl Feature {
+    fn new(kind: Kind, px: Vec2, seed: Seed) -> Self {
+        Self {
+            kind,
+            px,
+            px_ref: px,
+            point: Vec3::zeros(),
+            seed,
+            obs: [Obs::default(); MAX_OBS],
+            n_obs: 0,
+        }
+    }
+
+    fn push_obs(&mut self, kf: u32, px: Vec2) {
+        if self.n_obs as usize >= MAX_OBS {
+            self.obs.copy_within(1.., 0);
+            self.n_obs = (MAX_OBS - 1) as u8;
+        }
+        if let Some(o) = self.obs.get_mut(self.n_obs as usize) {
+            *o = Obs { kf, px };
+            self.n_obs += 1;
+        }
+    }
+
+    fn remove_obs(&mut self, kf: u32) {
+        let n = self.n_obs as usize;
+        let mut w = 0;
+        for r in 0..n.min(MAX_OBS) {
+            if self.obs[r].kf != kf {
+                self.obs[w] = self.obs[r];
+                w += 1;
+            }
+        }
+        self.n_obs = w as u8;
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Keyframe {
+    id: u32,
+    frame: u32,
+    pose: Se3,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct RelocFeature {
+    point: Vec3,
+    px: Vec2,
+    patches: [[u8; BORDERED * BORDERED]; RELOC_LEVELS],
+}
+
+#[derive(Clone, Debug)]
+struct RelocKeyframe {
+    valid: bool,
+    pose: Se3,
+    n: usize,
+    feats: [RelocFeature; RELOC_FEATURES],
+}
+
+impl RelocKeyframe {
+    fn empty() -> Self {
+        Self {
+            valid: false,
+            pose: Se3::identity(),
+            n: 0,
+            feats: [RelocFeature {
+                point: Vec3::zeros(),
+                px: Vec2::zeros(),
+                patches: [[0u8; BORDERED * BORDERED]; RELOC_LEVELS],
+            }; RELOC_FEATURES],
+        }
+    }
+}
+
+/// Everything but the image storage.
+#[derive(Clone, Debug)]
+struct State<const K: usize> {
+    cfg: Config,
+    cam: Camera,
+    px_angle: f64,
+    stage: Stage,
+    frame: u32,
+    features: HVec<Feature, MAX_FEATURES>,
+    keyframes: HVec<Keyframe, MAX_KEYFRAMES>,
+    next_kf_id: u32,
+    reloc: [RelocKeyframe; RELOC_KEYFRAMES],
+    reloc_next: usize,
+    reloc_tries: u8,
+    pose: Se3,
+    prev_pose: Se3,
+    velocity: Se3,
+    frames_since_kf: u32,
+    last_landmarks: u16,
+    init_gt: Option<Se3>,
+    init_frames: u32,
+    kf_mean_intensity: f32,
+    residual: f64,
+    residual_ref: f64,
+    report: FrameReport<K>,
+    pts: [Vec3; MAX_FEATURES],
+    pxs: [Vec2; MAX_FEATURES],
+    vals: [f64; MAX_FEATURES],
+}
+
+/// The monocular VO. `S` is the image storage (at least
+/// [`storage_bytes`]`(width, height)` bytes); `K` the keypoint capacity of
+/// the report.
+#[derive(Clone, Debug)]
+pub struct Vo<S, const K: usize = DEFAULT_KEYPOINTS> {
+    storage: S,
+    slot: usize,
+    has_prev: bool,
+    st: State<K>,
+}
+
+/// Size in bytes of the VO's state without its image storage, for the default
+/// keypoint capacity (see `docs/vo.md` for the measured figure).
+pub const STATE_BYTES: usize = core::mem::size_of::<Vo<[u8; 0], DEFAULT_KEYPOINTS>>();
+
+fn median(v: &mut [f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let mid = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    Some(*m)
+}
+
+fn to_f32(p: &Vec2) -> (f32, f32) {
+    (p.x as f32, p.y as f32)
+}
+
+impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
+    /// A VO for `camera` with `config`, using `storage` for its pyramids.
+    pub fn new(camera: Camera, config: Config, storage: S) -> Result<Self, Error> {
+        camera.validate()?;
+        config.validate()?;
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        if w > MAX_WIDTH || h > MAX_HEIGHT || w < MIN_SIDE || h < MIN_SIDE {
+            return Err(Error::ImageSizeMismatch);
+        }
+        if storage.as_ref().len() < storage_bytes(w, h) {
+            return Err(Error::StorageTooSmall);
+        }
+        let px_angle = 2.0 * libm::atan(config.seed_px_noise / (2.0 * camera.fx));
+        Ok(Self {
+            storage,
+            slot: 0,
+            has_prev: false,
+            st: State {
+                cfg: config,
+                cam: camera,
+                px_angle,
+                stage: Stage::Initialising,
+                frame: 0,
+                features: HVec::new(),
+                keyframes: HVec::new(),
+                next_kf_id: 0,
+                reloc: core::array::from_fn(|_| RelocKeyframe::empty()),
+                reloc_next: 0,
+                reloc_tries: 0,
+                pose: Se3::identity(),
+                prev_pose: Se3::identity(),
+                velocity: Se3::identity(),
+                frames_since_kf: 0,
+                last_landmarks: 0,
+                init_gt: None,
+                init_frames: 0,
+                kf_mean_intensity: 0.0,
+                residual: 0.0,
+                residual_ref: 0.0,
+                report: FrameReport::default(),
+                pts: [Vec3::zeros(); MAX_FEATURES],
+                pxs: [Vec2::zeros(); MAX_FEATURES],
+                vals: [0.0; MAX_FEATURES],
+            },
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.st.cfg
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &Camera {
+        &self.st.cam
+    }
+
+    /// The report of the last processed frame.
+    pub fn report(&self) -> &FrameReport<K> {
+        &self.st.report
+    }
+
+    /// The current stage.
+    pub fn stage(&self) -> Stage {
+        self.st.stage
+    }
+
+    /// Bytes of state plus image storage this VO occupies.
+    pub fn state_bytes(&self) -> usize {
+        core::mem::size_of::<Self>() + self.storage.as_ref().len()
+    }
+
+    /// Drop the map and start initialising again with the next frame (the
+    /// frame counter keeps running).
+    pub fn reset(&mut self) {
+        self.st.reset();
+        self.st.stage = Stage::Initialising;
+    }
+
+    /// Process one frame. `decisions` fields that are `None` fall back to the
+    /// heuristics; `ground_truth` (`T_world_cam`) is needed by ground-truth
+    /// initialisation while initialising and ignored otherwise.
+    pub fn process(
+        &mut self,
+        image: ImageView,
+        timestamp: f64,
+        decisions: Decisions,
+        ground_truth: Option<&Se3>,
+    ) -> Result<&FrameReport<K>, Error> {
+        let (w, h) = (self.st.cam.width as usize, self.st.cam.height as usize);
+        if image.width() != w || image.height() != h {
+            return Err(Error::ImageSizeMismatch);
+        }
+        let grid_px = decisions.grid_cell_px.unwrap_or(self.st.cfg.grid_cell_px);
+        if !GRID_CELL_SIZES.contains(&grid_px) {
+            return Err(Error::InvalidConfig);
+        }
+        if let Some(gt) = ground_truth {
+            if !gt.is_finite() {
+                return Err(Error::NonFinite);
+            }
+        }
+        let half = pyramid_bytes(w, h);
+        let buf = self.storage.as_mut();
+        let buf = buf.get_mut(..2 * half).ok_or(Error::StorageTooSmall)?;
+        let (s0, s1) = buf.split_at_mut(half);
+        let cur_slot = 1 - self.slot;
+        build_pyramid(&image, if cur_slot == 0 { &mut *s0 } else { &mut *s1 })?;
+        let (cur_buf, prev_buf) = if cur_slot == 0 {
+            (&*s0, &*s1)
+        } else {
+            (&*s1, &*s0)
+        };
+        let cur = levels(cur_buf, w, h).ok_or(Error::InvalidImage)?;
+        let prev = if self.has_prev {
+            levels(prev_buf, w, h)
+        } else {
+            None
+        };
+        let res = self.st.step(
+            &cur,
+            prev.as_ref(),
+            timestamp,
+            decisions,
+            grid_px,
+            ground_truth,
+        );
+        self.slot = cur_slot;
+        self.has_prev = true;
+        res?;
+        Ok(&self.st.report)
+    }
+}
+
+impl<const K: usize> State<K> {
+    fn klt(&self) -> KltSettings {
+        KltSettings {
+            max_iterations: self.cfg.klt_iterations as u32,
+            min_update_sq: KLT_MIN_UPDATE_SQ,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.features.clear();
+        self.keyframes.clear();
+        for r in self.reloc.iter_mut() {
+            r.valid = false;
+            r.n = 0;
+        }
+        self.reloc_tries = 0;
+        self.pose = Se3::identity();
+        self.prev_pose = Se3::identity();
+        self.velocity = Se3::identity();
+        self.frames_since_kf = 0;
+        self.last_landmarks = 0;
+        self.init_gt = None;
+        self.init_frames = 0;
+        self.residual = 0.0;
+        self.residual_ref = 0.0;
+    }
+
+    fn step(
+        &mut self,
+        cur: &[Level; LEVELS],
+        prev: Option<&[Level; LEVELS]>,
+        timestamp: f64,
+        dec: Decisions,
+        grid_px: u16,
+        gt: Option<&Se3>,
+    ) -> Result<(), Error> {
+        let previous_stage = self.stage;
+        if self.stage == Stage::Lost {
+            self.stage = Stage::Initialising;
+        }
+        let (_, std) = cur[LEVELS - 1].mean_std();
+        let good = std >= self.cfg.min_image_std;
+        let mut kf_inserted = false;
+        let mut result = Ok(());
+        match (self.stage, prev) {
+            (Stage::Initialising, _) | (_, None) => {
+                if self.stage != Stage::Initialising {
+                    self.reset();
+                    self.stage = Stage::Initialising;
+                }
+                if !good {
+                    self.features.clear();
+                    self.init_gt = None;
+                } else {
+                    match self.initialise(cur, prev, gt, grid_px) {
+                        Ok(true) => {
+                            self.stage = Stage::Tracking;
+                            kf_inserted = true;
+                        }
+                        Ok(false) => {}
+                        Err(e) => result = Err(e),
+                    }
+                }
+            }
+            (Stage::Tracking, Some(prev)) => {
+                match if good {
+                    self.track(cur, prev, dec, grid_px)
+                } else {
+                    None
+                } {
+                    Some(kf) => kf_inserted = kf,
+                    None => {
+                        self.stage = Stage::Relocalising;
+                        self.reloc_tries = 0;
+                        self.features.clear();
+                    }
+                }
+            }
+            (Stage::Relocalising, Some(_)) => {
+                if good && self.relocalise(cur) {
+                    self.stage = Stage::Tracking;
+                } else {
+                    self.reloc_tries = self.reloc_tries.saturating_add(1);
+                    if self.reloc_tries >= self.cfg.max_reloc_tries {
+                        self.reset();
+                        self.stage = Stage::Lost;
+                    }
+                }
+            }
+            (Stage::Lost, Some(_)) => {}
+        }
+        if kf_inserted {
+            self.frames_since_kf = 0;
+        } else {
+            self.frames_since_kf = self.frames_since_kf.saturating_add(1);
+        }
+        self.fill_report(previous_stage, timestamp, kf_inserted, grid_px, dec);
+        self.frame = self.frame.wrapping_add(1);
+        result
+    }
+
+    // ---------------------------------------------------------------- init
+
+    fn start_init(&mut self, cur: &[Level; LEVELS], gt: Option<&Se3>, grid_px: u16) {
+        self.reset();
+        self.init_gt = gt.copied().or(Some(Se3::identity()));
+        let dummy = Seed::new(Se3::identity(), Vec3::z(), 1.0, 1.0);
+        self.detect(cur, grid_px, |_, px| {
+            Some(Feature::new(Kind::Init, px, dummy))
+        });
+        self.keyframes.clear();
+        let _ = self.keyframes.push(Keyframe {
+            id: self.next_kf_id,
+            frame: self.frame,
+            pose: Se3::identity(),
+        });
+        self.next_kf_id = self.next_kf_id.wrapping_add(1);
+        for f in self.features.iter_mut() {
+            f.push_obs(self.next_kf_id.wrapping_sub(1), f.px);
+        }
+    }
+
+    fn initialise(
+        &mut self,
+        cur: &[Level; LEVELS],
+        prev: Option<&[Level; LEVELS]>,
+        gt: Option<&Se3>,
+        grid_px: u16,
+    ) -> Result<bool, Error> {
+        if self.cfg.init == InitMode::GroundTruth && gt.is_none() {
+            return Err(Error::MissingGroundTruth);
+        }
+        if self.cfg.init == InitMode::TwoView {
+            // own two-view initialisation arrives with the two-view estimators
+            return Err(Error::InvalidConfig);
+        }
+        let (Some(prev), Some(gt0), Some(gt)) = (prev, self.init_gt, gt) else {
+            self.start_init(cur, gt, grid_px);
+            return Ok(false);
+        };
+        if self.features.is_empty() {
+            self.start_init(cur, Some(gt), grid_px);
+            return Ok(false);
+        }
+        let klt = self.klt();
+        let top = self.cfg.klt_top_level as usize;
+        let maxr = self.cfg.klt_max_residual;
+        self.features.retain_mut(|f| {
+            match track_pyramidal(prev, cur, to_f32(&f.px), to_f32(&f.px), top, &klt) {
+                Some((p, r)) if r <= maxr => {
+                    f.px = Vec2::new(p.0 as f64, p.1 as f64);
+                    true
+                }
+                _ => false,
+            }
+        });
+        self.init_frames += 1;
+        if self.features.len() < self.cfg.init_min_features as usize
+            || self.init_frames > self.cfg.init_max_frames as u32
+        {
+            self.start_init(cur, Some(gt), grid_px);
+            return Ok(false);
+        }
+        let n = self.features.len();
+        for (v, f) in self.vals.iter_mut().zip(self.features.iter()) {
+            *v = (f.px - f.px_ref).norm();
+        }
+        let disparity = median(&mut self.vals[..n]).unwrap_or(0.0);
+        if disparity < self.cfg.init_min_disparity_px {
+            return Ok(false);
+        }
+        let t_0k = gt0.inverse() * *gt;
+        if !(t_0k.translation.norm() > 1e-9) {
+            return Ok(false);
+        }
+        let t_k0 = t_0k.inverse();
+        // triangulate with the ground-truth relative pose
+        let mut ok = [false; MAX_FEATURES];
+        let mut n_ok = 0usize;
+        for (i, f) in self.features.iter().enumerate() {
+            let (Some(f0), Some(fk)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
+            else {
+                continue;
+            };
+            let Some(d) = depth_from_triangulation(&t_0k, &f0, &fk) else {
+                continue;
+            };
+            let p0 = f0 * d;
+            let parallax = f0.dot(&t_0k.rotation.act(&fk)).clamp(-1.0, 1.0);
+            let err = reprojection_error(&self.cam, &t_k0, &p0, &f.px).unwrap_or(f64::MAX);
+            // the error bound scales with the metric baseline: keep it in pixels
+            if err < 2.0 && libm::acos(parallax) > 0.2f64.to_radians() {
+                self.pts[i] = p0;
+                self.vals[n_ok] = p0.z;
+                ok[i] = true;
+                n_ok += 1;
+            }
+        }
+        if n_ok < self.cfg.init_min_features as usize {
+            return Ok(false);
+        }
+        let Some(med) = median(&mut self.vals[..n_ok]) else {
+            return Ok(false);
+        };
+        if !(med > 0.0) {
+            return Ok(false);
+        }
+        let s = 1.0 / med;
+        let t_0k = Se3::new(t_0k.rotation, t_0k.translation * s);
+        let kf0 = self.keyframes.first().map(|k| k.id).unwrap_or(0);
+        let kf1 = self.next_kf_id;
+        self.next_kf_id = self.next_kf_id.wrapping_add(1);
+        let mut w = 0usize;
+        for i in 0..n {
+            if !ok[i] {
+                continue;
+            }
+            let Some(mut f) = self.features.get(i).copied() else {
+                continue;
+            };
+            f.kind = Kind::Landmark;
+            f.point = self.pts[i] * s;
+            f.n_obs = 0;
+            f.push_obs(kf0, f.px_ref);
+            f.push_obs(kf1, f.px);
+            f.px_ref = f.px;
+            if let Some(slot) = self.features.get_mut(w) {
+                *slot = f;
+            }
+            w += 1;
+        }
+        self.features.truncate(w);
+        let _ = self.keyframes.push(Keyframe {
+            id: kf1,
+            frame: self.frame,
+            pose: t_0k,
+        });
+        self.pose = t_0k;
+        self.prev_pose = t_0k;
+        self.velocity = Se3::exp(&(t_0k.log() / self.init_frames.max(1) as f64));
+        self.last_landmarks = w as u16;
+        self.finish_keyframe(cur, grid_px);
+        self.init_gt = None;
+        Ok(true)
+    }
+
+    // ------------------------------------------------------------ tracking
+
+    /// Track the frame; `None` on failure, else whether a keyframe was inserted.
+    fn track(
+        &mut self,
+        cur: &[Level; LEVELS],
+        prev: &[Level; LEVELS],
+        dec: Decisions,
+        grid_px: u16,
+    ) -> Option<bool> {
+        let pred = if self.cfg.motion_prior {
+            self.pose * self.velocity
+        } else {
+            self.pose
+        };
+        let t_c_w_pred = pred.inverse();
+        self.report.inliers = 0;
+        self.report.lost = 0;
+        let klt = self.klt();
+        let top = self.cfg.klt_top_level as usize;
+        let maxr = self.cfg.klt_max_residual;
+        let cam = self.cam;
+        let mut res_sum = 0.0f64;
+        let mut res_n = 0usize;
+        self.features.retain_mut(|f| {
+            let p3 = match f.kind {
+                Kind::Landmark => f.point,
+                Kind::Seed => f.seed.point_world(),
+                Kind::Init => return false,
+            };
+            let pred_px = cam.project(&t_c_w_pred.transform(&p3)).unwrap_or(f.px);
+            if !cam.is_in_image(&pred_px, -20.0) {
+                return false;
+            }
+            match track_pyramidal(prev, cur, to_f32(&f.px), to_f32(&pred_px), top, &klt) {
+                Some((p, r)) if r <= maxr => {
+                    f.px = Vec2::new(p.0 as f64, p.1 as f64);
+                    res_sum += r as f64;
+                    res_n += 1;
+                    true
+                }
+                _ => false,
+            }
+        });
+        self.residual = if res_n > 0 {
+            res_sum / res_n as f64
+        } else {
+            0.0
+        };
+        // motion-only pose optimisation on the landmarks
+        let mut n = 0usize;
+        for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
+            self.pts[n] = f.point;
+            self.pxs[n] = f.px;
+            n += 1;
+        }
+        if n < (self.cfg.min_tracked as usize).max(6) {
+            return None;
+        }
+        let t_c_w = optimize_pose(
+            &cam,
+            &t_c_w_pred,
+            &self.pts[..n],
+            &self.pxs[..n],
+            self.cfg.huber_px,
+            self.cfg.outlier_px,
+            self.cfg.pose_iterations as u32,
+        )?;
+        let outlier = self.cfg.outlier_px;
+        self.features.retain(|f| {
+            f.kind != Kind::Landmark
+                || reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier)
+        });
+        let inliers = self
+            .features
+            .iter()
+            .filter(|f| f.kind == Kind::Landmark)
+            .count() as u16;
+        let lost = self.last_landmarks.saturating_sub(inliers);
+        self.report.inliers = inliers;
+        self.report.lost = lost;
+        if inliers < self.cfg.min_tracked || lost > self.cfg.max_lost {
+            return None;
+        }
+        self.prev_pose = self.pose;
+        self.pose = t_c_w.inverse();
+        self.velocity = self.prev_pose.inverse() * self.pose;
+        if self.residual_ref <= 0.0 {
+            self.residual_ref = self.residual;
+        }
+        // depth filter
+        let pose = self.pose;
+        let px_angle = self.px_angle;
+        let ratio = self.cfg.seed_convergence_ratio;
+        let max_out = self.cfg.seed_max_outliers;
+        self.features.retain_mut(|f| {
+            if f.kind != Kind::Seed {
+                return true;
+            }
+            let Some(b) = cam.unproject(&f.px) else {
+                return false;
+            };
+            if f.seed.update(&pose, &b, px_angle) == SeedUpdate::Outlier
+                && f.seed.outliers > max_out
+            {
+                return false;
+            }
+            if f.seed.converged(ratio) {
+                f.kind = Kind::Landmark;
+                f.point = f.seed.point_world();
+            }
+            true
+        });
+        let landmarks = self
+            .features
+            .iter()
+            .filter(|f| f.kind == Kind::Landmark)
+            .count() as u16;
+        self.last_landmarks = landmarks;
+        // keyframe decision
+        let kf = match dec.keyframe {
+            Some(k) => k,
+            None => self.heuristic_keyframe(cur, inliers),
+        };
+        if kf {
+            self.insert_keyframe(cur, grid_px);
+        }
+        Some(kf)
+    }
+
+    fn depth_stats(&mut self) -> Option<(f64, f64)> {
+        let t_c_w = self.pose.inverse();
+        let mut n = 0;
+        for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
+            let z = t_c_w.transform(&f.point).z;
+            if z > 0.0 {
+                self.vals[n] = z;
+                n += 1;
+            }
+        }
+        let v = &mut self.vals[..n];
+        let med = median(v)?;
+        v.sort_unstable_by(|a, b| a.total_cmp(b));
+        let lo = v.get(n / 20).copied().unwrap_or(med);
+        Some((med, lo.max(0.05 * med)))
+    }
+
+    fn heuristic_keyframe(&mut self, cur: &[Level; LEVELS], tracked: u16) -> bool {
+        let frames = self.frames_since_kf + 1;
+        match self.cfg.heuristic {
+            KeyframeHeuristic::Svo => {
+                let n = self.features.len();
+                for (v, f) in self.vals.iter_mut().zip(self.features.iter()) {
+                    *v = (f.px - f.px_ref).norm();
+                }
+                let disparity = median(&mut self.vals[..n]).unwrap_or(0.0);
+                let depth = self.depth_stats().map(|d| d.0).unwrap_or(1.0);
+                let min_dist = self.cfg.svo_min_dist_frac * depth;
+                let min_angle = self.cfg.svo_min_angle_deg.to_radians();
+                let axis = self.pose.rotation.act(&Vec3::z());
+                let near = self.keyframes.iter().any(|k| {
+                    let d = (k.pose.translation - self.pose.translation).norm();
+                    let a = libm::acos(k.pose.rotation.act(&Vec3::z()).dot(&axis).clamp(-1.0, 1.0));
+                    d < min_dist && a < min_angle
+                });
+                svo_keyframe(
+                    &self.cfg,
+                    &SvoInputs {
+                        tracked,
+                        frames_since_keyframe: frames,
+                        median_disparity_px: disparity,
+                        near_keyframe: near,
+                    },
+                )
+            }
+            KeyframeHeuristic::Dso => {
+                let Some(last) = self.keyframes.last().copied() else {
+                    return true;
+                };
+                let t_kf_w = last.pose.inverse();
+                let t_c_kf = self.pose.inverse() * last.pose;
+                let (mut ft, mut frt, mut n) = (0.0, 0.0, 0usize);
+                for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
+                    let p = t_kf_w.transform(&f.point);
+                    let (Some(q0), Some(qt), Some(qrt)) = (
+                        self.cam.project(&p),
+                        self.cam.project(&(p + t_c_kf.translation)),
+                        self.cam.project(&t_c_kf.transform(&p)),
+                    ) else {
+                        continue;
+                    };
+                    ft += (qt - q0).norm_squared();
+                    frt += (qrt - q0).norm_squared();
+                    n += 1;
+                }
+                let nn = n.max(1) as f64;
+                let (mean, _) = cur[LEVELS - 1].mean_std();
+                let a = if self.kf_mean_intensity > 0.0 && mean > 0.0 {
+                    (mean / self.kf_mean_intensity) as f64
+                } else {
+                    1.0
+                };
+                dso_keyframe(
+                    &self.cfg,
+                    &DsoInputs {
+                        flow_t_sq: ft / nn,
+                        flow_rt_sq: frt / nn,
+                        exposure_ratio: a,
+                        residual: self.residual,
+                        residual_ref: self.residual_ref,
+                        frames_since_keyframe: frames,
+                        wh: (self.cam.width + self.cam.height) as f64,
+                    },
+                )
+            }
+        }
+    }
+
+    // ------------------------------------------------------------- mapping
+
+    fn insert_keyframe(&mut self, cur: &[Level; LEVELS], grid_px: u16) {
+        let budget = (self.cfg.max_keyframes as usize).clamp(2, MAX_KEYFRAMES);
+        while self.keyframes.len() >= budget {
+            // drop the keyframe furthest from the camera
+            let here = self.pose.translation;
+            let mut worst = 0usize;
+            let mut worst_d = -1.0;
+            for (i, k) in self.keyframes.iter().enumerate() {
+                let d = (k.pose.translation - here).norm();
+                if d > worst_d {
+                    worst_d = d;
+                    worst = i;
+                }
+            }
+            let id = self.keyframes.remove(worst).id;
+            for f in self.features.iter_mut() {
+                f.remove_obs(id);
+            }
+        }
+        let id = self.next_kf_id;
+        self.next_kf_id = self.next_kf_id.wrapping_add(1);
+        let _ = self.keyframes.push(Keyframe {
+            id,
+            frame: self.frame,
+            pose: self.pose,
+        });
+        for f in self.features.iter_mut() {
+            if f.kind == Kind::Landmark {
+                f.push_obs(id, f.px);
+            }
+        }
+        self.refine_structure();
+        self.finish_keyframe(cur, grid_px);
+    }
+
+    /// Structure-only refinement of every landmark over its keyframe window.
+    fn refine_structure(&mut self) {
+        let iters = self.cfg.structure_iterations as u32;
+        if iters == 0 {
+            return;
+        }
+        let cam = self.cam;
+        let t_c_w = self.pose.inverse();
+        let outlier = self.cfg.outlier_px;
+        for f in self
+            .features
+            .iter_mut()
+            .filter(|f| f.kind == Kind::Landmark)
+        {
+            let mut obs: HVec<(Se3, Vec2), MAX_OBS> = HVec::new();
+            for o in f.obs.iter().take(f.n_obs as usize) {
+                if let Some(k) = self.keyframes.iter().find(|k| k.id == o.kf) {
+                    let _ = obs.push((k.pose.inverse(), o.px));
+                }
+            }
+            if obs.len() < 2 {
+                continue;
+            }
+            if let Some(p) = refine_point(&cam, &obs, &f.point, iters) {
+                if reprojection_error(&cam, &t_c_w, &p, &f.px).is_some_and(|e| e <= outlier) {
+                    f.point = p;
+                }
+            }
+        }
+    }
+
+    /// Keyframe bookkeeping shared by initialisation and tracking: disparity
+    /// references, relocalisation patches, new seeds.
+    fn finish_keyframe(&mut self, cur: &[Level; LEVELS], grid_px: u16) {
+        for f in self.features.iter_mut() {
+            f.px_ref = f.px;
+        }
+        self.store_reloc(cur);
+        let (depth, depth_min) = self.depth_stats().unwrap_or((1.0, 0.2));
+        let pose = self.pose;
+        let cam = self.cam;
+        let kf = self.keyframes.last().map(|k| k.id).unwrap_or(0);
+        self.detect(cur, grid_px, |_, px| {
+            let b = cam.unproject(&px)?;
+            let mut f = Feature::new(Kind::Seed, px, Seed::new(pose, b, depth, depth_min));
+            f.push_obs(kf, px);
+            Some(f)
+        });
+        self.kf_mean_intensity = cur[LEVELS - 1].mean_std().0;
+        self.residual_ref = 0.0;
+    }
+
+    /// Detect new features in the grid cells that hold none.
+    fn detect(
+        &mut self,
+        cur: &[Level; LEVELS],
+        grid_px: u16,
+        mut make: impl FnMut(usize, Vec2) -> Option<Feature>,
+    ) {
+        let (w, h) = (self.cam.width as usize, self.cam.height as usize);
+        let Some(grid) = Grid::new(w, h, grid_px as usize) else {
+            return;
+        };
+        let mut occupied = [false; MAX_CELLS];
+        for f in self.features.iter() {
+            if let Some(c) = grid.cell_of(f.px.x, f.px.y) {
+                if let Some(o) = occupied.get_mut(c) {
+                    *o = true;
+                }
+            }
+        }
+        let cap = (self.cfg.max_features as usize).min(MAX_FEATURES);
+        let features = &mut self.features;
+        let mut i = 0usize;
+        detect_grid(
+            &cur[0],
+            &grid,
+            &occupied,
+            self.cfg.border_px as usize,
+            self.cfg.fast_threshold,
+            |c| {
+                if features.len() >= cap {
+                    return false;
+                }
+                if let Some(f) = make(i, Vec2::new(c.x as f64, c.y as f64)) {
+                    let _ = features.push(f);
+                    i += 1;
+                }
+                true
+            },
+        );
+    }
+
+    fn store_reloc(&mut self, cur: &[Level; LEVELS]) {
+        let slot = self.reloc_next % RELOC_KEYFRAMES;
+        self.reloc_next = (slot + 1) % RELOC_KEYFRAMES;
+        let n_land = self
+            .features
+            .iter()
+            .filter(|f| f.kind == Kind::Landmark)
+            .count();
+        let stride = n_land.div_ceil(RELOC_FEATURES).max(1);
+        let Some(rk) = self.reloc.get_mut(slot) else {
+            return;
+        };
+        rk.valid = false;
+        rk.n = 0;
+        rk.pose = self.pose;
+        let mut b: Bordered = [0.0; BORDERED * BORDERED];
+        for f in self
+            .features
+            .iter()
+            .filter(|f| f.kind == Kind::Landmark)
+            .step_by(stride)
+        {
+            if rk.n >= RELOC_FEATURES {
+                break;
+            }
+            let mut entry = RelocFeature {
+                point: f.point,
+                px: f.px,
+                patches: [[0u8; BORDERED * BORDERED]; RELOC_LEVELS],
+            };
+            let mut all = true;
+            for (l, p) in entry.patches.iter_mut().enumerate() {
+                let (x, y) = to_f32(&f.px);
+                if !extract_bordered(&cur[l], to_level(x, l), to_level(y, l), &mut b) {
+                    all = false;
+                    break;
+                }
+                quantise(&b, p);
+            }
+            if all {
+                rk.feats[rk.n] = entry;
+                rk.n += 1;
+            }
+        }
+        rk.valid = rk.n >= 8;
+    }
+
+    // ------------------------------------------------------ relocalisation
+
+    fn relocalise(&mut self, cur: &[Level; LEVELS]) -> bool {
+        let klt = self.klt();
+        let maxr = self.cfg.klt_max_residual;
+        let need = self.cfg.reloc_min_inliers.max(6) as usize;
+        for k in 0..RELOC_KEYFRAMES {
+            let slot = (self.reloc_next + 2 * RELOC_KEYFRAMES - 1 - k) % RELOC_KEYFRAMES;
+            let Some(rk) = self.reloc.get(slot) else {
+                continue;
+            };
+            if !rk.valid {
+                continue;
+            }
+            let mut n = 0usize;
+            for f in rk.feats.iter().take(rk.n) {
+                let mut refs: [Option<Bordered>; LEVELS] = [None; LEVELS];
+                for (l, p) in f.patches.iter().enumerate() {
+                    let mut b = [0.0f32; BORDERED * BORDERED];
+                    dequantise(p, &mut b);
+                    refs[l] = Some(b);
+                }
+                if let Some((p, r)) =
+                    track_with_references(&refs, cur, to_f32(&f.px), RELOC_LEVELS - 1, &klt)
+                {
+                    if r <= maxr && n < MAX_FEATURES {
+                        self.pts[n] = f.point;
+                        self.pxs[n] = Vec2::new(p.0 as f64, p.1 as f64);
+                        n += 1;
+                    }
+                }
+            }
+            if n < need {
+                continue;
+            }
+            let Some(t_c_w) = optimize_pose(
+                &self.cam,
+                &rk.pose.inverse(),
+                &self.pts[..n],
+                &self.pxs[..n],
+                self.cfg.huber_px,
+                self.cfg.outlier_px,
+                self.cfg.pose_iterations as u32,
+            ) else {
+                continue;
+            };
+            let inl = (0..n)
+                .filter(|&i| {
+                    reprojection_error(&self.cam, &t_c_w, &self.pts[i], &self.pxs[i])
+                        .is_some_and(|e| e <= self.cfg.outlier_px)
+                })
+                .count();
+            if inl < need {
+                continue;
+            }
+            self.features.clear();
+            let dummy = Seed::new(Se3::identity(), Vec3::z(), 1.0, 1.0);
+            for i in 0..n {
+                let ok = reprojection_error(&self.cam, &t_c_w, &self.pts[i], &self.pxs[i])
+                    .is_some_and(|e| e <= self.cfg.outlier_px);
+                if ok {
+                    let mut f = Feature::new(Kind::Landmark, self.pxs[i], dummy);
+                    f.point = self.pts[i];
+                    let _ = self.features.push(f);
+                }
+            }
+            self.pose = t_c_w.inverse();
+            self.prev_pose = self.pose;
+            self.velocity = Se3::identity();
+            self.last_landmarks = inl as u16;
+            self.reloc_tries = 0;
+            return true;
+        }
+        false
+    }
+
+    // -------------------------------------------------------------- report
+
+    fn fill_report(
+        &mut self,
+        previous_stage: Stage,
+        timestamp: f64,
+        kf_inserted: bool,
+        grid_px: u16,
+        dec: Decisions,
+    ) {
+        let tracking = self.stage == Stage::Tracking;
+        let r = &mut self.report;
+        if !tracking && self.stage != Stage::Relocalising {
+            r.inliers = 0;
+            r.lost = 0;
+        }
+        r.frame_index = self.frame;
+        r.timestamp = timestamp;
+        r.stage = self.stage;
+        r.previous_stage = previous_stage;
+        r.pose = self.pose;
+        r.map_stats = [0.0; MAP_STATS];
+        r.map_stats[1] = self.frames_since_kf as f32;
+        r.keypoints.clear();
+        r.keyframe_inserted = kf_inserted;
+        r.grid_cell_px = grid_px;
+        r.decided_by_caller = dec.keyframe.is_some();
+        r.keyframes_in_map = self.keyframes.len() as u16;
+        r.tracked = if tracking {
+            self.features.len() as u16
+        } else {
+            0
+        };
+        if !tracking {
+            return;
+        }
+        let put = |stats: &mut [f32; MAP_STATS], at: usize, t: Option<Se3>| {
+            let v = t.map(|t| t.to_array7()).unwrap_or([-1.0; 7]);
+            for (k, x) in v.iter().enumerate() {
+                stats[at + k] = *x as f32;
+            }
+        };
+        let landmarks = self
+            .features
+            .iter()
+            .filter(|f| f.kind == Kind::Landmark)
+            .count();
+        r.map_stats[0] = landmarks as f32;
+        let inv_pose = self.pose.inverse();
+        put(
+            &mut r.map_stats,
+            2,
+            self.keyframes.last().map(|k| k.pose.inverse() * self.pose),
+        );
+        if let Some(oldest) = self.keyframes.first() {
+            r.map_stats[9] = self.frame.saturating_sub(oldest.frame) as f32;
+        }
+        put(
+            &mut r.map_stats,
+            10,
+            self.keyframes.first().map(|k| k.pose.inverse() * self.pose),
+        );
+        put(
+            &mut r.map_stats,
+            17,
+            Some(self.prev_pose.inverse() * self.pose),
+        );
+        let (w, h) = (self.cam.width as f32, self.cam.height as f32);
+        for pass in [Kind::Landmark, Kind::Seed] {
+            for f in self.features.iter().filter(|f| f.kind == pass) {
+                let inv_depth = if pass == Kind::Landmark {
+                    let z = inv_pose.transform(&f.point).z;
+                    if z > 0.0 {
+                        ((1.0 / z) as f32).min(MAX_INV_DEPTH)
+                    } else {
+                        0.0
+                    }
+                } else {
+                    0.0
+                };
+                let kp = Keypoint {
+                    inv_depth,
+                    u: (f.px.x as f32 / w).clamp(0.0, 0.999_999),
+                    v: (f.px.y as f32 / h).clamp(0.0, 0.999_999),
+                };
+                if r.keypoints.push(kp).is_err() {
+                    return;
+                }
+            }
+        }
+    }
+}
