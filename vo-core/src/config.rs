@@ -79,6 +79,9 @@ pub struct Config {
     pub seed_convergence_ratio: f64,
     /// Depth filter: outliers after which a seed is dropped.
     pub seed_max_outliers: u16,
+    /// Depth filter: also require sigma below this fraction of the mean
+    /// inverse depth (far points need a relative accuracy too).
+    pub seed_max_rel_sigma: f64,
     /// Frame is a failure when its intensity deviation is below this (blank).
     pub min_image_std: f32,
     /// SVO rule: no keyframe above this many tracked landmarks.
@@ -135,6 +138,7 @@ impl Default for Config {
             seed_px_noise: 1.0,
             seed_convergence_ratio: 100.0,
             seed_max_outliers: 3,
+            seed_max_rel_sigma: 0.1,
             min_image_std: 3.0,
             svo_max_tracked: 180,
             svo_min_frames: 1,
@@ -187,6 +191,7 @@ impl Config {
             "seed_px_noise" => self.seed_px_noise = value,
             "seed_convergence_ratio" => self.seed_convergence_ratio = value,
             "seed_max_outliers" => self.seed_max_outliers = int::<u16>(value)?,
+            "seed_max_rel_sigma" => self.seed_max_rel_sigma = value,
             "min_image_std" => self.min_image_std = value as f32,
             "svo_max_tracked" => self.svo_max_tracked = int::<u16>(value)?,
             "svo_min_frames" => self.svo_min_frames = int::<u16>(value)?,
@@ -264,6 +269,7 @@ impl Config {
                 self.init_min_disparity_px,
                 self.seed_px_noise,
                 self.seed_convergence_ratio,
+                self.seed_max_rel_sigma,
                 self.svo_min_disparity_px,
                 self.svo_min_dist_frac,
                 self.svo_min_angle_deg,

@@ -113,13 +113,27 @@ fn gauss_newton(
         }
         symmetrize(&mut h);
         let neg_g = g.map(|v| -v);
-        let dx = solve_spd(&h, &neg_g)?;
-        let xi = Vec6::from_column_slice(&dx);
-        let cand = Se3::exp(&xi) * t;
-        let c_new = pose_cost(cam, &cand, points, pixels, huber_px, cut);
-        if !(c_new <= cost) {
-            break;
+        // Levenberg-Marquardt: damp the diagonal until the step lowers the cost
+        let mut accepted = None;
+        let mut lambda = 1e-4;
+        for _ in 0..6 {
+            let mut hd = h;
+            for k in 0..6 {
+                hd[k][k] *= 1.0 + lambda;
+            }
+            let dx = solve_spd(&hd, &neg_g)?;
+            let xi = Vec6::from_column_slice(&dx);
+            let cand = Se3::exp(&xi) * t;
+            let c_new = pose_cost(cam, &cand, points, pixels, huber_px, cut);
+            if c_new <= cost {
+                accepted = Some((cand, c_new, xi));
+                break;
+            }
+            lambda *= 10.0;
         }
+        let Some((cand, c_new, xi)) = accepted else {
+            break;
+        };
         t = cand;
         cost = c_new;
         if xi.norm_squared() < 1e-18 {

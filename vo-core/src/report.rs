@@ -82,6 +82,10 @@ pub struct FrameReport<const K: usize = DEFAULT_KEYPOINTS> {
     pub inliers: u16,
     /// Landmarks of the previous frame lost at this frame.
     pub lost: u16,
+    /// Depth seeds promoted to landmarks at this frame.
+    pub promoted: u16,
+    /// Depth seeds dropped as inconsistent at this frame.
+    pub seeds_dropped: u16,
 }
 
 impl<const K: usize> FrameReport<K> {

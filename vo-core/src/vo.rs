@@ -85,6 +85,10 @@ struct Feature {
     seed: Seed,
     obs: [Obs; MAX_OBS],
     n_obs: u8,
+    /// Level-0 reference patch (from the frame the feature was anchored in):
+    /// frame-to-frame tracks are re-aligned to it so they do not drift.
+    patch: [u8; BORDERED * BORDERED],
+    has_patch: bool,
 }
 
 impl Feature {
@@ -97,7 +101,57 @@ impl Feature {
             seed,
             obs: [Obs::default(); MAX_OBS],
             n_obs: 0,
+            patch: [0; BORDERED * BORDERED],
+            has_patch: false,
         }
+    }
+
+    /// Anchor the reference patch at the current position in `level0`.
+    fn anchor(&mut self, level0: &Level) {
+        let mut b: Bordered = [0.0; BORDERED * BORDERED];
+        let (x, y) = to_f32(&self.px);
+        self.has_patch = extract_bordered(level0, x, y, &mut b);
+        if self.has_patch {
+            quantise(&b, &mut self.patch);
+        }
+    }
+
+    /// Track from `prev` into `cur` (KLT from `pred`), then re-align to the
+    /// reference patch; re-anchor when the reference no longer matches.
+    fn track(
+        &mut self,
+        prev: &[Level; LEVELS],
+        cur: &[Level; LEVELS],
+        pred: Vec2,
+        top: usize,
+        klt: &KltSettings,
+        max_residual: f32,
+    ) -> Option<f32> {
+        let (p, r) = track_pyramidal(prev, cur, to_f32(&self.px), to_f32(&pred), top, klt)?;
+        if r > max_residual {
+            return None;
+        }
+        let mut residual = r;
+        let mut pos = p;
+        let mut anchored = false;
+        if self.has_patch {
+            let mut b: Bordered = [0.0; BORDERED * BORDERED];
+            dequantise(&self.patch, &mut b);
+            let mut q = p;
+            if let Some(rr) = crate::patch::align(&b, &cur[0], &mut q, klt) {
+                let d2 = (q.0 - p.0) * (q.0 - p.0) + (q.1 - p.1) * (q.1 - p.1);
+                if rr <= max_residual && d2 < 4.0 {
+                    pos = q;
+                    residual = rr;
+                    anchored = true;
+                }
+            }
+        }
+        self.px = Vec2::new(pos.0 as f64, pos.1 as f64);
+        if !anchored {
+            self.anchor(&cur[0]);
+        }
+        Some(residual)
     }
 
     fn push_obs(&mut self, kf: u32, px: Vec2) {
@@ -501,13 +555,8 @@ impl<const K: usize> State<K> {
         let top = self.cfg.klt_top_level as usize;
         let maxr = self.cfg.klt_max_residual;
         self.features.retain_mut(|f| {
-            match track_pyramidal(prev, cur, to_f32(&f.px), to_f32(&f.px), top, &klt) {
-                Some((p, r)) if r <= maxr => {
-                    f.px = Vec2::new(p.0 as f64, p.1 as f64);
-                    true
-                }
-                _ => false,
-            }
+            let pred = f.px;
+            f.track(prev, cur, pred, top, &klt, maxr).is_some()
         });
         self.init_frames += 1;
         if self.features.len() < self.cfg.init_min_features as usize
@@ -617,6 +666,8 @@ impl<const K: usize> State<K> {
         let t_c_w_pred = pred.inverse();
         self.report.inliers = 0;
         self.report.lost = 0;
+        self.report.promoted = 0;
+        self.report.seeds_dropped = 0;
         let klt = self.klt();
         let top = self.cfg.klt_top_level as usize;
         let maxr = self.cfg.klt_max_residual;
@@ -633,14 +684,13 @@ impl<const K: usize> State<K> {
             if !cam.is_in_image(&pred_px, -20.0) {
                 return false;
             }
-            match track_pyramidal(prev, cur, to_f32(&f.px), to_f32(&pred_px), top, &klt) {
-                Some((p, r)) if r <= maxr => {
-                    f.px = Vec2::new(p.0 as f64, p.1 as f64);
+            match f.track(prev, cur, pred_px, top, &klt, maxr) {
+                Some(r) => {
                     res_sum += r as f64;
                     res_n += 1;
                     true
                 }
-                _ => false,
+                None => false,
             }
         });
         self.residual = if res_n > 0 {
@@ -648,6 +698,16 @@ impl<const K: usize> State<K> {
         } else {
             0.0
         };
+        crate::trace!(
+            "frame {} klt kept {} landmarks {} residual {:.2}",
+            self.frame,
+            self.features.len(),
+            self.features
+                .iter()
+                .filter(|f| f.kind == Kind::Landmark)
+                .count(),
+            self.residual
+        );
         // motion-only pose optimisation on the landmarks
         let mut n = 0usize;
         for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
@@ -657,6 +717,22 @@ impl<const K: usize> State<K> {
         }
         if n < (self.cfg.min_tracked as usize).max(6) {
             return None;
+        }
+        #[cfg(feature = "trace")]
+        {
+            let mut e: std::vec::Vec<f64> = (0..n)
+                .map(|i| {
+                    reprojection_error(&cam, &t_c_w_pred, &self.pts[i], &self.pxs[i])
+                        .unwrap_or(-1.0)
+                })
+                .collect();
+            e.sort_by(|a, b| a.total_cmp(b));
+            crate::trace!(
+                "  pred errors median {:.2} p10 {:.2} p90 {:.2}",
+                e[n / 2],
+                e[n / 10],
+                e[9 * n / 10]
+            );
         }
         let t_c_w = optimize_pose(
             &cam,
@@ -694,6 +770,8 @@ impl<const K: usize> State<K> {
         let px_angle = self.px_angle;
         let ratio = self.cfg.seed_convergence_ratio;
         let max_out = self.cfg.seed_max_outliers;
+        let rel = self.cfg.seed_max_rel_sigma;
+        let (mut promoted, mut dropped) = (0u16, 0u16);
         self.features.retain_mut(|f| {
             if f.kind != Kind::Seed {
                 return true;
@@ -704,14 +782,18 @@ impl<const K: usize> State<K> {
             if f.seed.update(&pose, &b, px_angle) == SeedUpdate::Outlier
                 && f.seed.outliers > max_out
             {
+                dropped += 1;
                 return false;
             }
-            if f.seed.converged(ratio) {
+            if f.seed.converged(ratio) && libm::sqrt(f.seed.sigma2) < rel * f.seed.mu {
                 f.kind = Kind::Landmark;
                 f.point = f.seed.point_world();
+                promoted += 1;
             }
             true
         });
+        self.report.promoted = promoted;
+        self.report.seeds_dropped = dropped;
         let landmarks = self
             .features
             .iter()
@@ -938,7 +1020,8 @@ impl<const K: usize> State<K> {
                 if features.len() >= cap {
                     return false;
                 }
-                if let Some(f) = make(i, Vec2::new(c.x as f64, c.y as f64)) {
+                if let Some(mut f) = make(i, Vec2::new(c.x as f64, c.y as f64)) {
+                    f.anchor(&cur[0]);
                     let _ = features.push(f);
                     i += 1;
                 }
@@ -1057,6 +1140,7 @@ impl<const K: usize> State<K> {
                 if ok {
                     let mut f = Feature::new(Kind::Landmark, self.pxs[i], dummy);
                     f.point = self.pts[i];
+                    f.anchor(&cur[0]);
                     let _ = self.features.push(f);
                 }
             }

@@ -63,14 +63,16 @@ fn run(cfg: Config) -> Option<(usize, usize, f64, f64, usize)> {
         kfs += r.keyframe_inserted as usize;
         if std::env::var("VO_VERBOSE").is_ok() {
             eprintln!(
-                "{i} {:?} tracked {} landmarks {} kf {} kfs {} inl {} lost {}",
+                "{i} {:?} tracked {} landmarks {} kf {} kfs {} inl {} lost {} prom {} drop {}",
                 r.stage,
                 r.tracked,
                 r.map_stats[0],
                 r.keyframe_inserted,
                 r.keyframes_in_map,
                 r.inliers,
-                r.lost
+                r.lost,
+                r.promoted,
+                r.seeds_dropped
             );
         }
         if r.stage == Stage::Tracking {
