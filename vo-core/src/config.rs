@@ -66,6 +66,9 @@ pub struct Config {
     pub max_keyframes: u16,
     /// Structure refinement iterations per landmark at each keyframe.
     pub structure_iterations: u8,
+    /// Structure refinement only for landmarks whose keyframe rays span at
+    /// least this angle (degrees).
+    pub structure_min_parallax_deg: f64,
     /// Initialisation: median feature disparity needed (pixels).
     pub init_min_disparity_px: f64,
     /// Initialisation: features needed.
@@ -132,6 +135,7 @@ impl Default for Config {
             reloc_min_inliers: 30,
             max_keyframes: 10,
             structure_iterations: 5,
+            structure_min_parallax_deg: 3.0,
             init_min_disparity_px: 25.0,
             init_min_features: 60,
             init_max_frames: 60,
@@ -185,6 +189,7 @@ impl Config {
             "reloc_min_inliers" => self.reloc_min_inliers = int::<u16>(value)?,
             "max_keyframes" => self.max_keyframes = int::<u16>(value)?,
             "structure_iterations" => self.structure_iterations = int::<u8>(value)?,
+            "structure_min_parallax_deg" => self.structure_min_parallax_deg = value,
             "init_min_disparity_px" => self.init_min_disparity_px = value,
             "init_min_features" => self.init_min_features = int::<u16>(value)?,
             "init_max_frames" => self.init_max_frames = int::<u16>(value)?,
@@ -267,6 +272,7 @@ impl Config {
                 self.huber_px,
                 self.outlier_px,
                 self.init_min_disparity_px,
+                self.structure_min_parallax_deg,
                 self.seed_px_noise,
                 self.seed_convergence_ratio,
                 self.seed_max_rel_sigma,

@@ -47,6 +47,9 @@ pub mod report;
 pub mod umeyama;
 pub mod vo;
 
+#[cfg(test)]
+mod testscene;
+
 pub use camera::{Camera, Distortion};
 pub use config::{Config, InitMode, KeyframeHeuristic};
 pub use decision::{Decisions, GRID_CELL_SIZES};
