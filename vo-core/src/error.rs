@@ -32,6 +32,11 @@ pub enum Error {
     /// The candidate poses of a decomposition are not clearly separated
     /// (two hypotheses explain the points about equally well).
     AmbiguousPose,
+    /// Ground-truth initialisation is configured but the frame came without
+    /// a ground-truth pose.
+    MissingGroundTruth,
+    /// The storage buffer given to the VO is smaller than it needs.
+    StorageTooSmall,
 }
 
 impl core::fmt::Display for Error {
@@ -50,6 +55,8 @@ impl core::fmt::Display for Error {
             Error::InsufficientParallax => "not enough parallax (pure rotation or short baseline)",
             Error::TooFewTriangulated => "too few points triangulate in front of both cameras",
             Error::AmbiguousPose => "ambiguous pose: candidate decompositions not separable",
+            Error::MissingGroundTruth => "ground-truth initialisation needs a ground-truth pose",
+            Error::StorageTooSmall => "storage buffer too small for the image size",
         };
         f.write_str(s)
     }
