@@ -22,6 +22,8 @@ pub mod essential;
 pub mod geometry;
 pub mod homography;
 pub mod image;
+pub mod pnp;
+pub mod poly;
 pub mod ransac;
 pub mod report;
 pub mod rng;
