@@ -31,6 +31,8 @@ pub mod linalg;
 pub mod optimize;
 pub mod patch;
 pub mod pyramid;
+pub mod pnp;
+pub mod poly;
 pub mod ransac;
 pub mod report;
 pub mod rng;
