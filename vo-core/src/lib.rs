@@ -15,35 +15,31 @@
 // numeric kernels index several arrays with one loop counter
 #![allow(clippy::needless_range_loop)]
 
-#[cfg(all(feature = "trace", not(test)))]
-extern crate std;
-
-/// Debug tracing to stderr with the `trace` feature (host only); nothing otherwise.
-#[macro_export]
-#[doc(hidden)]
-macro_rules! trace {
-    ($($t:tt)*) => {
-        #[cfg(feature = "trace")]
-        {
-            std::eprintln!($($t)*);
-        }
-    };
-}
-
+pub mod bearing;
 pub mod camera;
 pub mod config;
 pub mod decision;
 pub mod depth_filter;
 pub mod error;
+pub mod essential;
 pub mod fast;
 pub mod geometry;
 pub mod heuristic;
+pub mod homography;
 pub mod image;
 pub mod linalg;
 pub mod optimize;
 pub mod patch;
 pub mod pyramid;
+pub mod pnp;
+pub mod poly;
+pub mod ransac;
 pub mod report;
+pub mod rng;
+#[cfg(test)]
+mod testutil;
+pub mod triangulation;
+pub mod twoview;
 pub mod umeyama;
 pub mod vo;
 
@@ -57,5 +53,6 @@ pub use error::Error;
 pub use geometry::{Se3, Sim3, So3, Vec2, Vec3};
 pub use image::ImageView;
 pub use report::{FrameReport, Keypoint, Stage, MAP_STATS};
+pub use rng::Rng;
 pub use umeyama::umeyama;
 pub use vo::{storage_bytes, Vo, MAX_STORAGE_BYTES, STATE_BYTES};
