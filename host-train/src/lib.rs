@@ -5,3 +5,15 @@
 #![forbid(unsafe_code)]
 
 pub mod cli;
+pub mod dataset;
+pub mod error;
+pub mod eval;
+pub mod perturb;
+pub mod plot;
+#[cfg(test)]
+mod testutil;
+mod textfile;
+pub mod trajectory;
+
+pub use error::{Error, Result};
+pub use trajectory::{Trajectory, TrajectoryFormat};
