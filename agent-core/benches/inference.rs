@@ -55,7 +55,7 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>) {
     let calib: Vec<Observation> = (0..2000).map(|_| random_observation(&mut rng)).collect();
     let cal = calibrate(&folded, &calib, &mut scratch).expect("calibrate");
     let mut int8 = Box::new(ModelInt8::zeroed());
-    quantize_int8(&folded, &m.header, &cal, &mut int8).expect("quantise");
+    quantize_int8(&folded, &m.header, &cal, None, &mut int8).expect("quantise");
     let obs: Observation = tracking_observation(&mut rng, 180);
     let obs0: Observation = tracking_observation(&mut rng, 0);
 

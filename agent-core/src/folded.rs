@@ -1,7 +1,7 @@
 //! The folded f32 fast path: the same network as [`crate::reference`], with
 //! LayerNorm, queries, keys, values, the output projection and the encoder
 //! block of the first actor layer folded together at load time (maths in
-//! the crate docs, "Folding"). Per keypoint it costs about 450 flops and 16
+//! the crate docs, "Folding"). Per keypoint it costs about 280 flops and 16
 //! `expf`; the first layer shrinks from `[256][280]` to `[256][88]`.
 
 use crate::dims::*;

@@ -1,7 +1,7 @@
 //! The int8 path: the folded network of [`crate::folded`] with
 //! per-output-channel symmetric int8 weights, int16 activations, int32
 //! accumulation and f32 requantisation (W8A16); the per-keypoint part
-//! (LayerNorm scale, scores, softmax, pooling: about 450 flops per keypoint
+//! (LayerNorm scale, scores, softmax, pooling: about 280 flops per keypoint
 //! after folding) stays f32, as the Cortex-M4F/M7 have FPUs.
 //!
 //! Why int16 activations: with int8 weights *and* int8 activations the
@@ -201,52 +201,223 @@ fn act_scale(max: f32) -> f32 {
     HEADROOM * max.max(MIN_RANGE) / I16_MAX
 }
 
-/// Quantises one layer: writes `qW` and `s_o` per row and returns per row
-/// the expected output error `sum_i (dequantised W - W)[o][i] mean_i` over
-/// the inputs `bias_inputs` (the bias correction of Nagel et al. 2019).
+/// Quantises one layer: writes `qW` and `s_o` per row. Without `u` each
+/// weight is rounded to nearest; with `u` (the upper Cholesky factor of the
+/// inverse input second-moment matrix, [`Hessians`]) the rounding error of
+/// each column is spread over the columns not yet quantised (GPTQ, Frantar
+/// et al. 2023), which lowers the output error for the calibrated inputs.
 fn quantise_layer<const I: usize, const O: usize>(
     w: &[[f32; I]; O],
     in_scale: &[f32; I],
-    in_mean: &[f32; I],
-    bias_inputs: core::ops::Range<usize>,
+    u: Option<&[[f64; I]; I]>,
     qw: &mut [[i8; I]; O],
     s_out: &mut [f32; O],
-) -> [f32; O] {
-    let mut err = [0.0f32; O];
-    for (((row, qrow), s), e) in w
-        .iter()
-        .zip(qw.iter_mut())
-        .zip(s_out.iter_mut())
-        .zip(err.iter_mut())
-    {
+) {
+    #[allow(clippy::needless_range_loop)]
+    for ((row, qrow), s) in w.iter().zip(qw.iter_mut()).zip(s_out.iter_mut()) {
         let maxw = row
             .iter()
             .zip(in_scale)
             .fold(0.0f32, |m, (&wv, &a)| m.max(libm::fabsf(wv * a)));
         *s = if maxw > 0.0 { maxw / 127.0 } else { 1.0 };
-        let mut acc = 0.0f64;
-        for (i, ((q, &wv), &a)) in qrow.iter_mut().zip(row).zip(in_scale).enumerate() {
-            *q = libm::roundf((wv * a / *s).clamp(-127.0, 127.0)) as i8;
-            if bias_inputs.contains(&i) {
-                let deq = f64::from(*q) * f64::from(*s) / f64::from(a);
-                acc += (deq - f64::from(wv)) * f64::from(in_mean.get(i).copied().unwrap_or(0.0));
+        let sc = f64::from(*s);
+        let mut rem: [f64; I] =
+            core::array::from_fn(|i| f64::from(row[i]) * f64::from(in_scale[i]));
+        for i in 0..I {
+            let q = libm::round((rem[i] / sc).clamp(-127.0, 127.0));
+            qrow[i] = q as i8;
+            if let Some(u) = u {
+                let d = u[i][i];
+                if d > 0.0 {
+                    let err = (rem[i] - q * sc) / d;
+                    for k in i + 1..I {
+                        rem[k] -= err * u[i][k];
+                    }
+                }
             }
         }
-        *e = acc as f32;
     }
-    err
+}
+
+/// Per row, the expected output error `sum_i (dequantised W - W)[o][i]
+/// mean_i` over the inputs in `range` (the bias correction of Nagel et al.
+/// 2019).
+fn mean_error<const I: usize, const O: usize>(
+    w: &[[f32; I]; O],
+    qw: &[[i8; I]; O],
+    s: &[f32; O],
+    in_scale: &[f32; I],
+    mean: &[f32; I],
+    range: core::ops::Range<usize>,
+) -> [f32; O] {
+    core::array::from_fn(|o| {
+        let mut acc = 0.0f64;
+        for i in range.clone() {
+            let deq = f64::from(qw[o][i]) * f64::from(s[o]) / f64::from(in_scale[i]);
+            acc += (deq - f64::from(w[o][i])) * f64::from(mean[i]);
+        }
+        acc as f32
+    })
+}
+
+/// Input second-moment matrices `E[x x^T]` of the three layers, recorded by
+/// [`Hessians::record`] and turned into GPTQ factors by
+/// [`Hessians::factorise`]. Host-side export helper: about 1.6 MiB, so
+/// allocate it on the heap (it has no allocation of its own).
+#[derive(Clone, Debug)]
+pub struct Hessians {
+    /// First-layer inputs (88 x 88).
+    pub h_in: [[f64; FOLDED_IN]; FOLDED_IN],
+    /// Second-layer inputs (256 x 256).
+    pub h1: [[f64; HIDDEN]; HIDDEN],
+    /// Logit-layer inputs (256 x 256).
+    pub h2: [[f64; HIDDEN]; HIDDEN],
+    tmp: [[f64; HIDDEN]; HIDDEN],
+    count: u32,
+    factorised: bool,
+}
+
+impl Hessians {
+    /// All zero.
+    pub fn zeroed() -> Self {
+        Hessians {
+            h_in: [[0.0; FOLDED_IN]; FOLDED_IN],
+            h1: [[0.0; HIDDEN]; HIDDEN],
+            h2: [[0.0; HIDDEN]; HIDDEN],
+            tmp: [[0.0; HIDDEN]; HIDDEN],
+            count: 0,
+            factorised: false,
+        }
+    }
+
+    /// Adds the layer inputs of the folded f32 network on `observations`.
+    pub fn record<'o, const K: usize, I>(
+        &mut self,
+        folded: &FoldedF32,
+        observations: I,
+        scratch: &mut Scratch<K>,
+    ) where
+        I: IntoIterator<Item = &'o Observation<K>>,
+    {
+        fn add<const N: usize>(h: &mut [[f64; N]; N], x: &[f32; N]) {
+            for (row, &xi) in h.iter_mut().zip(x) {
+                if xi != 0.0 {
+                    for (v, &xk) in row.iter_mut().zip(x) {
+                        *v += f64::from(xi) * f64::from(xk);
+                    }
+                }
+            }
+        }
+        for obs in observations {
+            let _ = folded.logits(obs, scratch);
+            add(&mut self.h_in, &scratch.t);
+            add(&mut self.h1, &scratch.h1);
+            add(&mut self.h2, &scratch.h2);
+            self.count = self.count.saturating_add(1);
+        }
+        self.factorised = false;
+    }
+
+    /// Replaces each matrix by the upper Cholesky factor `U` of its damped
+    /// inverse (`(H + 0.01 mean(diag H) I)^-1 = U^T U`). Errors with
+    /// [`Error::NoCalibrationData`] when nothing was recorded.
+    pub fn factorise(&mut self) -> Result<(), Error> {
+        if self.count == 0 {
+            return Err(Error::NoCalibrationData);
+        }
+        if !self.factorised {
+            inverse_factor(&mut self.h_in, &mut self.tmp);
+            inverse_factor(&mut self.h1, &mut self.tmp);
+            inverse_factor(&mut self.h2, &mut self.tmp);
+            self.factorised = true;
+        }
+        Ok(())
+    }
+}
+
+/// In-place lower Cholesky factor of the leading `n x n` block of `a`
+/// (symmetric positive definite after damping).
+#[allow(clippy::needless_range_loop)]
+fn cholesky_lower<const N: usize>(a: &mut [[f64; N]; N], n: usize) {
+    for j in 0..n {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        let d = libm::sqrt(d.max(1e-300));
+        a[j][j] = d;
+        for i in j + 1..n {
+            let mut v = a[i][j];
+            for k in 0..j {
+                v -= a[i][k] * a[j][k];
+            }
+            a[i][j] = v / d;
+        }
+        for k in j + 1..n {
+            a[j][k] = 0.0;
+        }
+    }
+}
+
+/// `H -> U` with `(H + damp I)^-1 = U^T U`, `U` upper triangular.
+#[allow(clippy::needless_range_loop)]
+fn inverse_factor<const N: usize, const M: usize>(h: &mut [[f64; N]; N], tmp: &mut [[f64; M]; M]) {
+    let mean_diag = (0..N).map(|i| h[i][i]).sum::<f64>() / N as f64;
+    let damp = 0.01 * mean_diag.max(1e-12);
+    for i in 0..N {
+        h[i][i] += damp;
+    }
+    cholesky_lower(h, N);
+    // Inverse of the lower factor L, into the upper part transposed: tmp = L^-1.
+    for i in 0..N {
+        for j in 0..N {
+            tmp[i][j] = 0.0;
+        }
+    }
+    for i in 0..N {
+        tmp[i][i] = 1.0 / h[i][i];
+        for j in 0..i {
+            let mut v = 0.0;
+            for k in j..i {
+                v -= h[i][k] * tmp[k][j];
+            }
+            tmp[i][j] = v / h[i][i];
+        }
+    }
+    // H^-1 = L^-T L^-1, into h.
+    for i in 0..N {
+        for j in 0..N {
+            let mut v = 0.0;
+            for k in i.max(j)..N {
+                v += tmp[k][i] * tmp[k][j];
+            }
+            h[i][j] = v;
+        }
+    }
+    // Lower Cholesky of H^-1 = M M^T, then U = M^T.
+    cholesky_lower(h, N);
+    for i in 0..N {
+        for j in i + 1..N {
+            h[i][j] = h[j][i];
+            h[j][i] = 0.0;
+        }
+    }
 }
 
 /// Quantises a folded model with calibrated activation statistics into
 /// `out` (no allocation). Each layer input gets one activation scale
 /// (`4 x` the calibrated max over its features, or the normaliser clip for
 /// the statistics, whichever is larger, over 32767), biases are corrected
-/// for the mean weight-rounding error. Errors: [`Error::NonFinite`] if a
-/// calibration value is not finite, and those of [`Header::validate`].
+/// for the mean weight-rounding error. With `hessians` (recorded and
+/// [`Hessians::factorise`]d) weights are rounded by GPTQ, otherwise to
+/// nearest. Errors: [`Error::NonFinite`] if a calibration value is not
+/// finite, [`Error::NoCalibrationData`] for unfactorised hessians, and
+/// those of [`Header::validate`].
 pub fn quantize_int8(
     folded: &FoldedF32,
     header: &Header,
     cal: &Calibration,
+    hessians: Option<&Hessians>,
     out: &mut ModelInt8,
 ) -> Result<(), Error> {
     let all = cal
@@ -275,25 +446,23 @@ pub fn quantize_int8(
     for (inv, a) in out.in_inv_scale.iter_mut().zip(&a_in) {
         *inv = 1.0 / a;
     }
+    let (u_in, u1, u2) = match hessians {
+        Some(h) if h.factorised => (Some(&h.h_in), Some(&h.h1), Some(&h.h2)),
+        Some(_) => return Err(Error::NoCalibrationData),
+        None => (None, None, None),
+    };
     let mut s1 = [0.0f32; HIDDEN];
+    quantise_layer(&folded.w1, &a_in, u_in, &mut out.w1, &mut s1);
     // Without keypoints the pooled inputs are exactly 0: correct with the
     // statistics only. The kp-bias correction covers all inputs.
-    let mut scratch = [[0i8; FOLDED_IN]; HIDDEN];
-    let e1_stats = quantise_layer(
+    let e1_stats = mean_error(&folded.w1, &out.w1, &s1, &a_in, &cal.input_mean, 0..N_STATS);
+    let e1_all = mean_error(
         &folded.w1,
-        &a_in,
-        &cal.input_mean,
-        0..N_STATS,
-        &mut scratch,
-        &mut s1,
-    );
-    let e1_all = quantise_layer(
-        &folded.w1,
+        &out.w1,
+        &s1,
         &a_in,
         &cal.input_mean,
         0..FOLDED_IN,
-        &mut out.w1,
-        &mut s1,
     );
     for o in 0..HIDDEN {
         out.mul1[o] = s1[o] / a1[o];
@@ -301,26 +470,14 @@ pub fn quantize_int8(
         out.add1_kp[o] = (folded.b1_kp[o] - e1_all[o]) / a1[o];
     }
     let mut s2 = [0.0f32; HIDDEN];
-    let e2 = quantise_layer(
-        &folded.w2,
-        &a1,
-        &cal.h1_mean,
-        0..HIDDEN,
-        &mut out.w2,
-        &mut s2,
-    );
+    quantise_layer(&folded.w2, &a1, u1, &mut out.w2, &mut s2);
+    let e2 = mean_error(&folded.w2, &out.w2, &s2, &a1, &cal.h1_mean, 0..HIDDEN);
     for o in 0..HIDDEN {
         out.mul2[o] = s2[o] / a2[o];
         out.add2[o] = (folded.b2[o] - e2[o]) / a2[o];
     }
-    let e3 = quantise_layer(
-        &folded.w3,
-        &a2,
-        &cal.h2_mean,
-        0..HIDDEN,
-        &mut out.w3,
-        &mut out.mul3,
-    );
+    quantise_layer(&folded.w3, &a2, u2, &mut out.w3, &mut out.mul3);
+    let e3 = mean_error(&folded.w3, &out.w3, &out.mul3, &a2, &cal.h2_mean, 0..HIDDEN);
     for ((a, b), e) in out.add3.iter_mut().zip(&folded.b3).zip(&e3) {
         *a = b - e;
     }

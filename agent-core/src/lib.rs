@@ -43,11 +43,13 @@
 //! # Folding (fast paths)
 //!
 //! Because the queries are constants and a keypoint has only 3 inputs, the
-//! whole encoder collapses at load/export time ([`folded`]):
+//! whole encoder collapses at load/export time ([`folded`]; f64 arithmetic):
 //!
 //! * LayerNorm: with `C = W_e - 1 mean_rows(W_e)` and `c = b_e - mean(b_e)`,
-//!   `z_j - mu_j = C x_j + c =: zeta_j`, `r_j = 1 / sqrt(mean(zeta_j^2) +
-//!   eps_ln)`, `e_j = r_j G (C x_j + c) + beta` with `G = diag(gamma)`.
+//!   `z_j - mu_j = C x_j + c`, and with the QR decomposition `C = Q R`,
+//!   `c = Q d + c_perp`: `var_j = (|R x_j + d|^2 + |c_perp|^2) / 64` (a
+//!   3x3 triangular product, no cancellation), `r_j = 1 / sqrt(var_j +
+//!   eps_ln)` and `e_j = r_j G (C x_j + c) + beta` with `G = diag(gamma)`.
 //! * Queries into keys: `q_m[h] . k_j[h] = (W_k[h]^T q_m[h]) . e_j + const`;
 //!   constants over `j` cancel in the softmax, so with `y_j = (r_j x_j, r_j)`
 //!   (4 values) the score is `Pi_mh . y_j`, `Pi_mh = [G C | G c]^T W_k[h]^T
@@ -61,10 +63,26 @@
 //!   `T_mh = W_1m W_o[:, h] F_h` (`[256][4]`) and `b_enc = sum_m W_1m (W_o g
 //!   + b_o)`. The first layer becomes `[256][24 + 16 * 4 = 88]`.
 //!
-//! Per keypoint the folded path costs 192 + 64 MACs (LayerNorm scale),
-//! 2 x 64 MACs (scores, computed twice for a two-pass softmax), 16 `expf`
-//! and 64 MACs of accumulation, instead of about 8k MACs unfolded; the MLP
-//! then costs about 90k MACs instead of 139k + 32k.
+//! Per keypoint the folded path costs about 15 flops for the LayerNorm
+//! scale, 2 x 64 multiply-adds for the 16 scores (two-pass softmax), 16
+//! exponentials ([`math::exp_softmax`]) and 64 multiply-adds of pooling,
+//! instead of about 8.4k multiply-adds unfolded (the suggested fold,
+//! queries into keys and values after the sum, would leave about 2.3k); the
+//! MLP then costs about 90k multiply-adds instead of 139k + 32k. Folded and
+//! reference logits agree to about 1e-6 (tested at 1e-5).
+//!
+//! # Which path to use
+//!
+//! * [`forward_f32_logits`] on a [`ModelF32`]: the specification; tests and
+//!   trainer parity.
+//! * [`FoldedF32::logits`] (fold a decoded [`ModelF32`] with
+//!   [`FoldedF32::fold_from`]): the fast f32 path.
+//! * [`ModelInt8::logits`] (decoded from an int8 blob, built on the host by
+//!   [`calibrate`] + [`quantize_int8`] + [`encode_int8`]): the device path,
+//!   95 KiB of weights instead of 361 KiB.
+//!
+//! Working memory of the fast paths: one caller-owned [`Scratch`]
+//! (`Scratch::<180>::BYTES` = 6,480 bytes) plus about 1 KiB of stack.
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -86,7 +104,9 @@ pub use blob::{decode_f32, encode_f32};
 pub use crc32::crc32;
 pub use error::Error;
 pub use folded::{FoldedF32, Scratch};
-pub use int8::{calibrate, decode_int8, encode_int8, quantize_int8, Calibration, ModelInt8};
+pub use int8::{
+    calibrate, decode_int8, encode_int8, quantize_int8, Calibration, Hessians, ModelInt8,
+};
 pub use model::{ActorParamsF32, Header, ModelF32, Provenance, Quantisation};
 pub use observation::{Normaliser, Observation};
 pub use policy::{Action, Pcg32, Rng};

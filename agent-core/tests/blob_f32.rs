@@ -33,6 +33,7 @@ fn round_trip_is_exact() {
         assert_eq!(&again[..n], &b[..]);
         assert_eq!(read_header(&b).expect("header"), m.header);
         assert!(b.len() <= F32_BLOB_MAX_LEN);
+        println!("f32 blob: {} bytes", b.len());
     });
 }
 

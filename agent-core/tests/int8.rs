@@ -15,6 +15,11 @@ struct Setup {
 }
 
 fn setup(seed: u64) -> Setup {
+    setup_with(seed, false)
+}
+
+/// Calibrates on 2,000 synthetic observations; `gptq` picks GPTQ rounding.
+fn setup_with(seed: u64, gptq: bool) -> Setup {
     let m = model(seed);
     let mut folded = Box::new(FoldedF32::zeroed());
     folded.fold_from(&m);
@@ -24,7 +29,13 @@ fn setup(seed: u64) -> Setup {
     let cal = calibrate(&folded, &calib, &mut scratch).expect("calibrate");
     assert_eq!(cal.count, 2000);
     let mut int8 = Box::new(ModelInt8::zeroed());
-    quantize_int8(&folded, &m.header, &cal, &mut int8).expect("quantise");
+    let hess = gptq.then(|| {
+        let mut h = Box::new(Hessians::zeroed());
+        h.record(&folded, &calib, &mut scratch);
+        h.factorise().expect("factorise");
+        h
+    });
+    quantize_int8(&folded, &m.header, &cal, hess.as_deref(), &mut int8).expect("quantise");
     Setup { folded, int8 }
 }
 
@@ -33,8 +44,8 @@ fn setup(seed: u64) -> Setup {
 #[test]
 fn int8_agrees_with_f32_on_10k_synthetic_observations() {
     big_stack(|| {
-        for seed in [41u64, 42] {
-            let s = setup(seed);
+        for (seed, gptq) in [(41u64, false), (42, false), (42, true)] {
+            let s = setup_with(seed, gptq);
             let mut scratch = Box::new(Scratch::<180>::new());
             let mut rng = Pcg32::new(seed, 200);
             let n = 10_000;
@@ -56,7 +67,7 @@ fn int8_agrees_with_f32_on_10k_synthetic_observations() {
             }
             let rate = same as f64 / n as f64;
             println!(
-                "seed {seed}: action agreement {:.2}% (keyframe {:.2}%, grid {:.2}%), logit error max {max_err:.4} mean {:.5}",
+                "seed {seed} gptq {gptq}: action agreement {:.2}% (keyframe {:.2}%, grid {:.2}%), logit error max {max_err:.4} mean {:.5}",
                 100.0 * rate,
                 100.0 * same_kf as f64 / n as f64,
                 100.0 * same_grid as f64 / n as f64,

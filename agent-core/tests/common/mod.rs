@@ -1,6 +1,8 @@
 //! Shared helpers of the agent-core integration tests.
 #![allow(dead_code)]
 
+pub mod room;
+
 use agent_core::blob::{PREAMBLE_LEN, TRAILER_LEN};
 use agent_core::{crc32, Header, ModelF32};
 
