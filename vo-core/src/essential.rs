@@ -119,60 +119,97 @@ const MONOMIALS: [(u8, u8, u8); N_MONO] = [
     (0, 0, 0),
 ];
 
+/// Marks an exponent triple of degree above 3 in [`MONO_INDEX`].
+const NO_MONO: u8 = u8::MAX;
+
+/// `MONO_INDEX[i][j][k]`: index of `x^i y^j z^k` in [`MONOMIALS`].
+const MONO_INDEX: [[[u8; 4]; 4]; 4] = {
+    let mut t = [[[NO_MONO; 4]; 4]; 4];
+    let mut m = 0;
+    while m < N_MONO {
+        let (i, j, k) = MONOMIALS[m];
+        t[i as usize][j as usize][k as usize] = m as u8;
+        m += 1;
+    }
+    t
+};
+
 /// Index of monomial `x^i y^j z^k` in [`MONOMIALS`], or `None` above degree 3.
 fn mono_index(i: u8, j: u8, k: u8) -> Option<usize> {
-    MONOMIALS.iter().position(|&m| m == (i, j, k))
+    let v = *MONO_INDEX
+        .get(usize::from(i))?
+        .get(usize::from(j))?
+        .get(usize::from(k))?;
+    (v != NO_MONO).then_some(usize::from(v))
 }
 
-/// A polynomial of degree <= 3 in `(x, y, z)` (coefficients over [`MONOMIALS`]).
+/// First index in [`MONOMIALS`] of a monomial of degree at most `d`: the
+/// coefficients of a polynomial of degree `d` live in `first(d)..N_MONO`.
+fn first_of_degree(d: u8) -> usize {
+    match d {
+        0 => 19,
+        1 => 16,
+        2 => 10,
+        _ => 0,
+    }
+}
+
+/// A polynomial of degree <= 3 in `(x, y, z)` (coefficients over
+/// [`MONOMIALS`]) with its degree, so products skip the zero blocks.
 #[derive(Clone, Copy)]
-struct Poly([f64; N_MONO]);
+struct Poly {
+    c: [f64; N_MONO],
+    deg: u8,
+}
 
 impl Poly {
-    const ZERO: Poly = Poly([0.0; N_MONO]);
-
     /// `a x + b y + c z + d`.
     fn linear(a: f64, b: f64, c: f64, d: f64) -> Poly {
-        let mut p = Poly::ZERO;
-        p.0[16] = a;
-        p.0[17] = b;
-        p.0[18] = c;
-        p.0[19] = d;
-        p
+        let mut p = [0.0; N_MONO];
+        p[16] = a;
+        p[17] = b;
+        p[18] = c;
+        p[19] = d;
+        Poly { c: p, deg: 1 }
     }
 
     fn add(&self, o: &Poly) -> Poly {
-        Poly(core::array::from_fn(|i| self.0[i] + o.0[i]))
+        Poly {
+            c: core::array::from_fn(|i| self.c[i] + o.c[i]),
+            deg: self.deg.max(o.deg),
+        }
     }
 
     fn sub(&self, o: &Poly) -> Poly {
-        Poly(core::array::from_fn(|i| self.0[i] - o.0[i]))
+        Poly {
+            c: core::array::from_fn(|i| self.c[i] - o.c[i]),
+            deg: self.deg.max(o.deg),
+        }
     }
 
     fn scale(&self, s: f64) -> Poly {
-        Poly(self.0.map(|c| c * s))
+        Poly {
+            c: self.c.map(|c| c * s),
+            deg: self.deg,
+        }
     }
 
     /// Product; terms above degree 3 cannot occur for the products used here
     /// (degrees add to at most 3) and are dropped.
     fn mul(&self, o: &Poly) -> Poly {
-        let mut r = Poly::ZERO;
-        for (ia, &ca) in self.0.iter().enumerate() {
-            if ca == 0.0 {
-                continue;
-            }
-            let ma = MONOMIALS[ia];
-            for (ib, &cb) in o.0.iter().enumerate() {
-                if cb == 0.0 {
-                    continue;
-                }
-                let mb = MONOMIALS[ib];
+        let mut r = [0.0; N_MONO];
+        let (sa, sb) = (first_of_degree(self.deg), first_of_degree(o.deg));
+        for (ma, &ca) in MONOMIALS.iter().zip(self.c.iter()).skip(sa) {
+            for (mb, &cb) in MONOMIALS.iter().zip(o.c.iter()).skip(sb) {
                 if let Some(k) = mono_index(ma.0 + mb.0, ma.1 + mb.1, ma.2 + mb.2) {
-                    r.0[k] += ca * cb;
+                    r[k] += ca * cb;
                 }
             }
         }
-        r
+        Poly {
+            c: r,
+            deg: (self.deg + o.deg).min(3),
+        }
     }
 }
 
@@ -194,25 +231,22 @@ fn poly_mat_mul(a: &PolyMat, b: &PolyMat) -> PolyMat {
 /// (minimal case). Each is unit-Frobenius; solutions are appended to `out`
 /// until it is full.
 pub fn five_point(fa: &[Vec3; 5], fb: &[Vec3; 5], out: &mut Models<Mat3>) {
-    // null space of the 5x9 epipolar system, padded to a square 9x9 so the
-    // SVD returns the full right singular basis
-    let mut a = Mat9::zeros();
-    for (r, (pa, pb)) in fa.iter().zip(fb.iter()).enumerate() {
-        a.set_row(r, &epipolar_row(pa, pb).transpose());
+    let mut rows = [[0.0; 9]; 5];
+    for (row, (pa, pb)) in rows.iter_mut().zip(fa.iter().zip(fb.iter())) {
+        let (Some(na), Some(nb)) = (
+            crate::bearing::normalised(pa),
+            crate::bearing::normalised(pb),
+        ) else {
+            return;
+        };
+        let r = epipolar_row(&na, &nb);
+        for (d, v) in row.iter_mut().zip(r.iter()) {
+            *d = *v;
+        }
     }
-    let Some(svd) = a.try_svd(false, true, f64::EPSILON, SVD_ITERS) else {
-        return;
-    };
-    let Some(v_t) = svd.v_t else {
-        return;
-    };
-    // singular values sorted descending: rows 5..9 span the null space
-    if svd.singular_values[4] <= 1e-12 * svd.singular_values[0].max(MIN_NORM) {
+    let Some([bx, by, bz, bw]) = null_space_5x9(rows) else {
         return; // the five constraints are not independent
-    }
-    let basis: [Mat3; 4] =
-        core::array::from_fn(|k| mat3_from_row_major(&v_t.row(5 + k).transpose()));
-    let [bx, by, bz, bw] = basis;
+    };
     let e: PolyMat = core::array::from_fn(|i| {
         core::array::from_fn(|j| Poly::linear(bx[(i, j)], by[(i, j)], bz[(i, j)], bw[(i, j)]))
     });
@@ -226,13 +260,13 @@ pub fn five_point(fa: &[Vec3; 5], fb: &[Vec3; 5], out: &mut Models<Mat3>) {
     let trace = eet[0][0].add(&eet[1][1]).add(&eet[2][2]);
     let eete = poly_mat_mul(&eet, &e);
     let mut c = SMatrix::<f64, 10, 20>::zeros();
-    for (k, coef) in det.0.iter().enumerate() {
+    for (k, coef) in det.c.iter().enumerate() {
         c[(0, k)] = *coef;
     }
     for i in 0..3 {
         for j in 0..3 {
             let p = eete[i][j].scale(2.0).sub(&trace.mul(&e[i][j]));
-            for (k, coef) in p.0.iter().enumerate() {
+            for (k, coef) in p.c.iter().enumerate() {
                 c[(1 + 3 * i + j, k)] = *coef;
             }
         }
@@ -286,6 +320,60 @@ pub fn five_point(fa: &[Vec3; 5], fb: &[Vec3; 5], out: &mut Models<Mat3>) {
             }
         }
     }
+}
+
+/// A basis of the 4-dimensional null space of a 5x9 matrix (rows), by
+/// Gauss-Jordan elimination with full pivoting, as four 3x3 matrices
+/// (row-major); `None` when the rank is below 5.
+fn null_space_5x9(mut a: [[f64; 9]; 5]) -> Option<[Mat3; 4]> {
+    let scale = a.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    if !(scale > 0.0) {
+        return None;
+    }
+    let mut pivot_col = [0usize; 5];
+    let mut is_pivot = [false; 9];
+    for r in 0..5 {
+        // the largest remaining entry becomes the pivot
+        let (mut pr, mut pc, mut best) = (r, 0, -1.0);
+        for (i, row) in a.iter().enumerate().skip(r) {
+            for (j, v) in row.iter().enumerate() {
+                if !is_pivot[j] && v.abs() > best {
+                    (pr, pc, best) = (i, j, v.abs());
+                }
+            }
+        }
+        if !(best > 1e-10 * scale) {
+            return None;
+        }
+        a.swap(r, pr);
+        let inv = 1.0 / a[r][pc];
+        for v in a[r].iter_mut() {
+            *v *= inv;
+        }
+        let pivot_row = a[r];
+        for (i, row) in a.iter_mut().enumerate() {
+            if i != r {
+                let f = row[pc];
+                for (v, p) in row.iter_mut().zip(pivot_row.iter()) {
+                    *v -= f * p;
+                }
+            }
+        }
+        pivot_col[r] = pc;
+        is_pivot[pc] = true;
+    }
+    // one null vector per free column: 1 there, -a[r][free] at the pivots
+    let mut out = [Mat3::zeros(); 4];
+    let free = (0..9).filter(|&j| !is_pivot[j]);
+    for (m, f) in out.iter_mut().zip(free) {
+        let mut v = Vec9::zeros();
+        v[f] = 1.0;
+        for (row, &pc) in a.iter().zip(pivot_col.iter()) {
+            v[pc] = -row[f];
+        }
+        *m = mat3_from_row_major(&(v / libm::sqrt(v.norm_squared())));
+    }
+    Some(out)
 }
 
 /// Eigenvector of `m` for the (real, simple) eigenvalue `lambda`, by inverse
@@ -386,6 +474,25 @@ fn sampson_parts(e: &Mat3, fa: &Vec3, fb: &Vec3) -> (f64, f64) {
     let ga = ga - fa * fa.dot(&ga);
     let gb = gb - fb * fb.dot(&gb);
     (c, libm::sqrt(ga.norm_squared() + gb.norm_squared()))
+}
+
+/// First-order geometric (Sampson) epipolar error of a bearing pair on the
+/// unit sphere (radians): the cost [`refine_relative_pose`] minimises.
+/// 0 for a pair on the epipoles; infinite for non-finite input.
+pub fn sampson_error(e: &Mat3, fa: &Vec3, fb: &Vec3) -> f64 {
+    let (Some(na), Some(nb)) = (
+        crate::bearing::normalised(fa),
+        crate::bearing::normalised(fb),
+    ) else {
+        return f64::INFINITY;
+    };
+    let (c, w) = sampson_parts(e, &na, &nb);
+    let r = if w > MIN_NORM { (c / w).abs() } else { 0.0 };
+    if r.is_finite() {
+        r
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// Two unit vectors completing `t` (unit) to an orthonormal basis.

@@ -63,16 +63,30 @@ impl Homography {
         )
     }
 
-    /// Symmetric angular transfer error: RMS of [`Self::transfer_errors`].
+    /// Symmetric transfer error: RMS of the sines of the two transfer angles
+    /// (radians for small errors; no trigonometry, it is RANSAC's inner
+    /// loop). Infinite when a transfer points away from its partner.
     pub fn residual(&self, fa: &Vec3, fb: &Vec3) -> f64 {
-        let (ea, eb) = self.transfer_errors(fa, fb);
-        let r = libm::sqrt(0.5 * (ea * ea + eb * eb));
+        let sa = sin2_angle(fa, &(self.h_inv * fb));
+        let sb = sin2_angle(fb, &(self.h * fa));
+        let r = libm::sqrt(0.5 * (sa + sb));
         if r.is_finite() {
             r
         } else {
             f64::INFINITY
         }
     }
+}
+
+/// Squared sine of the angle between `a` and `b`; infinite when the angle is
+/// 90 degrees or more (or a vector is zero).
+fn sin2_angle(a: &Vec3, b: &Vec3) -> f64 {
+    let d = a.dot(b);
+    let n2 = a.norm_squared() * b.norm_squared();
+    if !(d > 0.0 && n2 > 0.0) {
+        return f64::INFINITY;
+    }
+    a.cross(b).norm_squared() / n2
 }
 
 /// The two independent rows of `f_b x (H f_a) = 0` plus the third, over
@@ -127,17 +141,62 @@ where
     Some(if neg > pos { -h } else { h })
 }
 
-/// Homography through four bearing pairs; `None` for a degenerate sample
-/// (three collinear points, or points on both sides of the plane).
-pub fn four_point(fa: &[Vec3; 4], fb: &[Vec3; 4]) -> Option<Homography> {
-    let mut ata = Mat9::zeros();
-    for (pa, pb) in fa.iter().zip(fb.iter()) {
+/// Exact homography through four pairs with `h22 = 1`: the 8x8 DLT system
+/// on the image planes `z = 1` of both views. `None` when a bearing is not
+/// in front (`z` small) or the system is singular.
+fn four_point_plane(fa: &[Vec3; 4], fb: &[Vec3; 4]) -> Option<Mat3> {
+    let mut m = SMatrix::<f64, 8, 8>::zeros();
+    let mut rhs = SMatrix::<f64, 8, 1>::zeros();
+    for (k, (pa, pb)) in fa.iter().zip(fb.iter()).enumerate() {
         let (na, nb) = (normalised(pa)?, normalised(pb)?);
-        for r in dlt_rows(&na, &nb) {
-            ata += r.transpose() * r;
+        if !(na.z > 0.1 && nb.z > 0.1) {
+            return None;
         }
+        let (x, y) = (na.x / na.z, na.y / na.z);
+        let (u, v) = (nb.x / nb.z, nb.y / nb.z);
+        let r = 2 * k;
+        for (j, val) in [x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]
+            .iter()
+            .enumerate()
+        {
+            m[(r, j)] = *val;
+        }
+        for (j, val) in [0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]
+            .iter()
+            .enumerate()
+        {
+            m[(r + 1, j)] = *val;
+        }
+        rhs[r] = u;
+        rhs[r + 1] = v;
     }
-    let h = solve_normal(&ata)?;
+    let h = m.lu().solve(&rhs)?;
+    if !h.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some(Mat3::new(
+        h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0,
+    ))
+}
+
+/// Homography through four bearing pairs; `None` for a degenerate sample
+/// (three collinear points, or points on both sides of the plane). Uses the
+/// 8x8 system for bearings in front of both cameras and the SVD of the
+/// cross-product constraints otherwise (wide-angle bearings).
+pub fn four_point(fa: &[Vec3; 4], fb: &[Vec3; 4]) -> Option<Homography> {
+    let h = match four_point_plane(fa, fb) {
+        Some(h) => h,
+        None => {
+            let mut ata = Mat9::zeros();
+            for (pa, pb) in fa.iter().zip(fb.iter()) {
+                let (na, nb) = (normalised(pa)?, normalised(pb)?);
+                for r in dlt_rows(&na, &nb) {
+                    ata += r.transpose() * r;
+                }
+            }
+            solve_normal(&ata)?
+        }
+    };
     let h = fix_sign(h, fa.iter().zip(fb.iter()), true)?;
     let hom = Homography::new(&h)?;
     // collinear triples make H singular or nearly so
