@@ -10,18 +10,42 @@
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
-// `!(x > limit)` is deliberate throughout: unlike `x <= limit` it also
-// rejects NaN, which is how non-finite input is kept out of the maths.
+// `!(x > t)` is deliberate throughout: it also rejects NaN, which input data may hold.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+// numeric kernels index several arrays with one loop counter
+#![allow(clippy::needless_range_loop)]
+
+#[cfg(all(feature = "trace", not(test)))]
+extern crate std;
+
+/// Debug tracing to stderr with the `trace` feature (host only); nothing otherwise.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! trace {
+    ($($t:tt)*) => {
+        #[cfg(feature = "trace")]
+        {
+            std::eprintln!($($t)*);
+        }
+    };
+}
 
 pub mod bearing;
 pub mod camera;
+pub mod config;
 pub mod decision;
+pub mod depth_filter;
 pub mod error;
 pub mod essential;
+pub mod fast;
 pub mod geometry;
+pub mod heuristic;
 pub mod homography;
 pub mod image;
+pub mod linalg;
+pub mod optimize;
+pub mod patch;
+pub mod pyramid;
 pub mod pnp;
 pub mod poly;
 pub mod ransac;
@@ -32,8 +56,13 @@ mod testutil;
 pub mod triangulation;
 pub mod twoview;
 pub mod umeyama;
+pub mod vo;
+
+#[cfg(test)]
+mod testscene;
 
 pub use camera::{Camera, Distortion};
+pub use config::{Config, InitMode, KeyframeHeuristic};
 pub use decision::{Decisions, GRID_CELL_SIZES};
 pub use error::Error;
 pub use geometry::{Se3, Sim3, So3, Vec2, Vec3};
@@ -41,3 +70,4 @@ pub use image::ImageView;
 pub use report::{FrameReport, Keypoint, Stage, MAP_STATS};
 pub use rng::Rng;
 pub use umeyama::umeyama;
+pub use vo::{storage_bytes, Vo, MAX_STORAGE_BYTES, STATE_BYTES};
