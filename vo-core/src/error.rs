@@ -20,8 +20,6 @@ pub enum Error {
     InvalidConfig,
     /// Parallel input slices or caller-provided output buffers differ in length.
     LengthMismatch,
-    /// More correspondences than the compiled capacity of an estimator.
-    CapacityExceeded,
     /// RANSAC found no model with enough inliers to be trusted.
     TooFewInliers,
     /// The two views see the scene from (almost) the same centre: pure
@@ -50,7 +48,6 @@ impl core::fmt::Display for Error {
             Error::ImageSizeMismatch => "image size does not match the configured camera",
             Error::InvalidConfig => "invalid configuration value",
             Error::LengthMismatch => "input or output slices differ in length",
-            Error::CapacityExceeded => "more correspondences than the compiled capacity",
             Error::TooFewInliers => "too few RANSAC inliers",
             Error::InsufficientParallax => "not enough parallax (pure rotation or short baseline)",
             Error::TooFewTriangulated => "too few points triangulate in front of both cameras",
