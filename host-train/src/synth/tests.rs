@@ -270,3 +270,72 @@ fn photometric_effects_change_the_image_deterministically() {
     // the exact middle sub-frame keeps the ground-truth depth
     assert_eq!(a.depth(), b.depth());
 }
+
+/// The frames are made for a sparse VO: FAST corners found in one frame are
+/// tracked by vo-core's pyramidal KLT into the next to where the ground truth
+/// (pose and rendered depth) says they are.
+#[test]
+fn fast_corners_track_with_klt_to_their_ground_truth_positions() {
+    use vo_core::fast::{detect_grid, Grid};
+    use vo_core::patch::{track_pyramidal, KltSettings};
+    use vo_core::pyramid::{build_pyramid, levels, pyramid_bytes};
+    let klt = KltSettings {
+        max_iterations: 30,
+        min_update_sq: 1e-4,
+    };
+    for world in WorldFamily::ALL {
+        let seq = SynthSequence::new(SynthSpec::new(world, 4).with_frames(40)).unwrap();
+        let cam = *seq.camera();
+        let (w, h) = (cam.width as usize, cam.height as usize);
+        let (mut fa, mut fb) = (FrameBuffer::default(), FrameBuffer::default());
+        let (mut pa, mut pb) = (
+            vec![0u8; pyramid_bytes(w, h)],
+            vec![0u8; pyramid_bytes(w, h)],
+        );
+        let (mut total, mut good) = (0, 0);
+        for i in [5, 20, 35] {
+            seq.render(i, &mut fa).unwrap();
+            seq.render(i + 1, &mut fb).unwrap();
+            build_pyramid(&fa.view().unwrap(), &mut pa).unwrap();
+            build_pyramid(&fb.view().unwrap(), &mut pb).unwrap();
+            let (la, lb) = (levels(&pa, w, h).unwrap(), levels(&pb, w, h).unwrap());
+            let grid = Grid::new(w, h, 30).unwrap();
+            let mut corners = Vec::new();
+            detect_grid(&la[0], &grid, &[], 8, 20, |c| {
+                corners.push(c);
+                true
+            });
+            // T_b_a: camera a -> camera b
+            let rel = fb.pose().inverse() * fa.pose();
+            for c in corners {
+                let (x, y) = (c.x as usize, c.y as usize);
+                let z = fa.depth()[y * w + x] as f64;
+                if !z.is_finite() {
+                    continue;
+                }
+                let n = cam
+                    .unproject_normalized(&Vec2::new(x as f64, y as f64))
+                    .unwrap();
+                let Some(uv) = cam.project(&rel.transform(&(Vec3::new(n.x, n.y, 1.0) * z))) else {
+                    continue;
+                };
+                if !cam.is_in_image(&uv, 16.0) {
+                    continue;
+                }
+                total += 1;
+                // start 1.5 px off, as from an imperfect motion prior
+                let pred = (uv.x as f32 + 1.5, uv.y as f32 - 1.0);
+                if let Some((p, _)) = track_pyramidal(&la, &lb, (x as f32, y as f32), pred, 2, &klt)
+                {
+                    if ((p.0 as f64 - uv.x).powi(2) + (p.1 as f64 - uv.y).powi(2)).sqrt() < 0.5 {
+                        good += 1;
+                    }
+                }
+            }
+        }
+        eprintln!("{world}: {good} of {total} corners tracked to within 0.5 px");
+        assert!(total >= 60, "{world}: only {total} corners");
+        // corners on silhouettes are not surface points and may fail
+        assert!(good * 10 >= total * 7, "{world}: {good} of {total} tracked");
+    }
+}
