@@ -176,6 +176,21 @@ pub enum Error {
         /// What failed.
         msg: String,
     },
+    /// A training checkpoint cannot be used (wrong format or version, or it
+    /// does not match the configured network).
+    #[error("{}: invalid checkpoint: {msg}", path.display())]
+    Checkpoint {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
+    /// Exporting an agent blob failed.
+    #[error("export: {0}")]
+    Export(String),
+    /// Training cannot continue (e.g. the network produced non-finite values).
+    #[error("training: {0}")]
+    Training(String),
 }
 
 impl Error {

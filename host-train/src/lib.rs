@@ -1,7 +1,8 @@
 //! `host-train`: everything of rlvo that runs on a host with std.
 //!
 //! Datasets and trajectory files ([`dataset`], [`trajectory`]), evaluation
-//! ([`eval`]), and the `rlvo` CLI's commands ([`cli`]).
+//! ([`eval`]), reinforcement learning of the agent ([`rl`]), and the `rlvo`
+//! CLI's commands ([`cli`]).
 #![forbid(unsafe_code)]
 
 pub mod cli;
@@ -10,6 +11,7 @@ pub mod error;
 pub mod eval;
 pub mod perturb;
 pub mod plot;
+pub mod rl;
 #[cfg(test)]
 mod testutil;
 mod textfile;

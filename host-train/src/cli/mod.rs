@@ -6,6 +6,13 @@ pub mod plot;
 
 use clap::{Parser, Subcommand};
 
+#[cfg(feature = "train")]
+pub mod export;
+#[cfg(feature = "train")]
+pub mod rl_eval;
+#[cfg(feature = "train")]
+pub mod train;
+
 /// rlvo: reinforcement-learning-steered monocular visual odometry.
 #[derive(Parser, Debug)]
 #[command(name = "rlvo", version, about)]
@@ -24,6 +31,18 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Plot an estimated trajectory against ground truth (top-down PNG).
     Plot(plot::PlotArgs),
+    /// Train the agent with PPO (`--config train.toml [--resume]`).
+    #[cfg(feature = "train")]
+    Train(train::TrainArgs),
+    /// Export a training checkpoint to an agent weight blob.
+    #[cfg(feature = "train")]
+    Export(export::ExportArgs),
+    /// Agent vs random vs heuristic on the held-out VO clips of a config.
+    #[cfg(feature = "train")]
+    RlEval(rl_eval::RlEvalArgs),
+    /// Rollout throughput (env-steps/s) of a VO config with its breakdown.
+    #[cfg(feature = "train")]
+    RlBench(rl_eval::RlBenchArgs),
 }
 
 /// Run the parsed command line.
@@ -34,6 +53,14 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             eval::run(&a)?;
         }
         Command::Plot(a) => plot::run(&a)?,
+        #[cfg(feature = "train")]
+        Command::Train(args) => train::run(args)?,
+        #[cfg(feature = "train")]
+        Command::Export(args) => export::run(args)?,
+        #[cfg(feature = "train")]
+        Command::RlEval(args) => rl_eval::run_eval(args)?,
+        #[cfg(feature = "train")]
+        Command::RlBench(args) => rl_eval::run_bench(args)?,
     }
     Ok(())
 }

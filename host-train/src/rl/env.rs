@@ -1,0 +1,88 @@
+//! The environment interface PPO trains against, and the agent observation.
+//!
+//! Every environment speaks the agent's observation format (24 fixed values,
+//! a variable set of keypoint triples, 7 privileged critic values) and the
+//! agent's two-headed action, so the same network and trainer serve CartPole,
+//! the mock env and the VO env.
+
+use vo_core::report::{DEFAULT_KEYPOINTS, MAP_STATS};
+
+/// Number of privileged critic-only inputs (e_tran, GT translation to the
+/// next frame, GT rotation vector to the next frame).
+pub const PRIVILEGED: usize = 7;
+
+/// Most keypoints an observation may carry (the reference's 180).
+pub const MAX_KEYPOINTS: usize = DEFAULT_KEYPOINTS;
+
+/// Options of the keyframe head (no / yes).
+pub const KEYFRAME_ACTIONS: usize = 2;
+
+/// Options of the grid-size head (one per `vo_core::GRID_CELL_SIZES`).
+pub const GRID_ACTIONS: usize = vo_core::GRID_CELL_SIZES.len();
+
+/// What the agent (actor) and the privileged critic see at one step.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Observation {
+    /// The fixed values, not normalised (the trainer normalises them).
+    pub stats: [f32; MAP_STATS],
+    /// Keypoint triples `(inverse depth or 0, u / width, v / height)`, at
+    /// most [`MAX_KEYPOINTS`]; the count defines the padding.
+    pub keypoints: Vec<[f32; 3]>,
+    /// Critic-only values (zero where an env has none).
+    pub privileged: [f32; PRIVILEGED],
+    /// Whether the agent decides at this step (the VO tracked now and at the
+    /// previous step); invalid steps are never trained on.
+    pub valid: bool,
+}
+
+/// The agent's decision: one index per head.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Action {
+    /// Keyframe head: 0 = no, 1 = yes.
+    pub keyframe: usize,
+    /// Grid head: index into `vo_core::GRID_CELL_SIZES`.
+    pub grid: usize,
+}
+
+/// Result of one environment step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    /// Observation after the step (the terminal one when `done`).
+    pub observation: Observation,
+    /// Reward for the action just taken.
+    pub reward: f32,
+    /// The episode ended with this step; the trainer calls `reset` next.
+    pub done: bool,
+    /// Env-specific diagnostics for the metrics.
+    pub info: StepInfo,
+}
+
+/// Per-step diagnostics the trainer aggregates into its metrics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepInfo {
+    /// A keyframe was inserted at this step.
+    pub keyframe_inserted: bool,
+    /// Translation error of the reward window (VO envs), if computed.
+    pub e_tran: Option<f32>,
+    /// The episode ended because the env failed (VO lost), not by running
+    /// out of data.
+    pub failed: bool,
+    /// Seconds this step spent in the VO (0 when not measured).
+    pub vo_s: f32,
+    /// Seconds this step spent producing the image (rendering or loading).
+    pub render_s: f32,
+}
+
+/// An episodic environment with the agent's observation and action spaces.
+pub trait Env: Send {
+    /// Start a new episode and return its first observation.
+    fn reset(&mut self) -> Observation;
+    /// Apply `action` and advance one step.
+    fn step(&mut self, action: Action) -> Step;
+    /// Whether the grid head has any effect in this env; when false the
+    /// trainer leaves that head out of the loss (its log-probability and
+    /// entropy), so CartPole trains a single 2-way head.
+    fn uses_grid_head(&self) -> bool {
+        true
+    }
+}

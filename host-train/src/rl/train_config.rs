@@ -1,0 +1,162 @@
+//! The training configuration file (`train.toml`): run layout, PPO
+//! hyper-parameters and the environment.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::ppo::PpoConfig;
+use super::vo_env::VoEnvConfig;
+use crate::error::{Error, Result};
+
+/// Which environment to train on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EnvKind {
+    /// CartPole-v1 (algorithm check).
+    Cartpole,
+    /// The synthetic keypoint task (network input check).
+    Keypoints,
+    /// The VO on dataset sequences (`[vo]` section).
+    Vo,
+}
+
+/// The VO env's data and settings (`[vo]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VoTrainConfig {
+    /// Dataset sequence directories (any layout `dataset::Sequence` reads,
+    /// with ground truth), relative to the working directory.
+    pub sequences: Vec<PathBuf>,
+    /// Frames `[start, end)` of every sequence used for training (all when absent).
+    pub train_frames: Option<[usize; 2]>,
+    /// Frames `[start, end)` held out for validation (none when absent).
+    pub validation_frames: Option<[usize; 2]>,
+    /// Train and validate at half resolution.
+    pub half_resolution: bool,
+    /// Episode clips and reward.
+    pub env: VoEnvConfig,
+}
+
+impl Default for VoTrainConfig {
+    fn default() -> Self {
+        VoTrainConfig {
+            sequences: Vec::new(),
+            train_frames: None,
+            validation_frames: None,
+            half_resolution: true,
+            env: VoEnvConfig::default(),
+        }
+    }
+}
+
+/// Run layout and schedule.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    /// Directory of checkpoint, metrics and curve (relative to the working
+    /// directory).
+    pub out_dir: PathBuf,
+    /// Environment kind.
+    pub env: EnvKind,
+    /// Validate every this many iterations (0: never).
+    pub validate_every: usize,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            out_dir: PathBuf::from("runs/train"),
+            env: EnvKind::Cartpole,
+            validate_every: 10,
+        }
+    }
+}
+
+/// The whole `train.toml`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Run layout.
+    pub run: RunConfig,
+    /// PPO hyper-parameters (`iterations` is the length of the run).
+    pub ppo: PpoConfig,
+    /// VO environment (for `run.env = "vo"`).
+    pub vo: VoTrainConfig,
+}
+
+/// 1-based line of byte offset `at` in `text`.
+fn line_of(text: &str, at: usize) -> usize {
+    text.get(..at.min(text.len()))
+        .map(|s| s.matches('\n').count() + 1)
+        .unwrap_or(0)
+}
+
+impl TrainConfig {
+    /// Parse TOML `text` (from `path`, for error messages) and check values.
+    pub fn parse(text: &str, path: &Path) -> Result<TrainConfig> {
+        let config: TrainConfig = toml::from_str(text).map_err(|e| Error::Malformed {
+            path: path.to_path_buf(),
+            line: e.span().map(|s| line_of(text, s.start)).unwrap_or(0),
+            msg: e.message().to_string(),
+        })?;
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    /// Read and parse `path`; returns the config and its text.
+    pub fn load(path: &Path) -> Result<(TrainConfig, String)> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Ok((TrainConfig::parse(&text, path)?, text))
+    }
+
+    fn validate(&self, path: &Path) -> Result<()> {
+        let p = &self.ppo;
+        let bad = |message: &str| Error::Malformed {
+            path: path.to_path_buf(),
+            line: 0,
+            msg: message.to_string(),
+        };
+        if p.n_envs == 0 || p.n_steps == 0 || p.epochs == 0 || p.minibatch_size < 2 {
+            return Err(bad(
+                "ppo: n_envs, n_steps, epochs must be > 0 and minibatch_size >= 2",
+            ));
+        }
+        if !(0.0..=1.0).contains(&p.gamma) || !(0.0..=1.0).contains(&p.gae_lambda) {
+            return Err(bad("ppo: gamma and gae_lambda must be in [0, 1]"));
+        }
+        if !(p.clip_range > 0.0 && p.max_grad_norm > 0.0 && p.lr_start > 0.0 && p.lr_end > 0.0) {
+            return Err(bad(
+                "ppo: clip_range, max_grad_norm and learning rates must be > 0",
+            ));
+        }
+        if self.run.env == EnvKind::Vo && self.vo.sequences.is_empty() {
+            return Err(bad(
+                "vo: `sequences` must list at least one dataset directory",
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_reference_and_errors_name_the_line() {
+        let c = TrainConfig::parse("[run]\nenv = \"keypoints\"\n", Path::new("t.toml")).unwrap();
+        assert_eq!(c.ppo.gamma, 0.6);
+        assert_eq!(c.ppo.n_envs, 100);
+        assert_eq!(c.run.env, EnvKind::Keypoints);
+        let e = TrainConfig::parse(
+            "[run]\nenv = \"keypoints\"\n[ppo]\ngama = 0.9\n",
+            Path::new("t.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("t.toml:4:"), "{e}");
+        let e = TrainConfig::parse("[ppo]\ngamma = 1.5\n", Path::new("t.toml")).unwrap_err();
+        assert!(e.to_string().contains("gamma"));
+    }
+}

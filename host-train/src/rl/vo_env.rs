@@ -1,0 +1,317 @@
+//! The VO environment: `vo_core::Vo` driven along a sequence of frames with
+//! ground truth. One episode is a random clip of a random sequence of the
+//! pool; it ends at the end of the clip or when the VO resets (`Stage::Lost`).
+//!
+//! Step semantics: the observation of frame `t` is the VO's report after
+//! frame `t`; the action taken there is applied while processing frame
+//! `t + 1` (its keyframe decision and grid size), and the reward of the step
+//! is measured after frame `t + 1`. Invalid steps (not tracking at `t` or
+//! `t - 1`) run the VO's heuristic and earn no reward.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use vo_core::{storage_bytes, Camera, Config, Decisions, ImageView, Se3, Stage, Vo};
+
+use super::env::{Action, Env, Observation, Step, StepInfo, MAX_KEYPOINTS};
+use super::reward::{ErrorWindow, RewardConfig};
+use super::rng::Rng;
+use crate::dataset::Sequence;
+use crate::error::{Error, Result};
+
+/// A sequence held in memory: greyscale frames, ground-truth poses
+/// (`T_world_cam`) and timestamps, at the training resolution.
+#[derive(Clone, Debug)]
+pub struct Frames {
+    /// Name for logs.
+    pub name: String,
+    /// Camera of the stored frames.
+    pub camera: Camera,
+    /// Row-major greyscale frames, `camera.width * camera.height` bytes each.
+    pub images: Vec<Vec<u8>>,
+    /// Ground-truth camera poses.
+    pub poses: Vec<Se3>,
+    /// Timestamps in seconds.
+    pub timestamps: Vec<f64>,
+}
+
+/// 2x2 box downsampling of a `w x h` greyscale image.
+pub fn half_size(image: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
+    let (hw, hh) = (w / 2, h / 2);
+    let mut out = vec![0u8; hw * hh];
+    for y in 0..hh {
+        for x in 0..hw {
+            let p = |dx: usize, dy: usize| u16::from(image[(2 * y + dy) * w + 2 * x + dx]);
+            out[y * hw + x] = ((p(0, 0) + p(1, 0) + p(0, 1) + p(1, 1) + 2) / 4) as u8;
+        }
+    }
+    (out, hw, hh)
+}
+
+impl Frames {
+    /// Load frames `range` of a dataset sequence with ground truth, at half
+    /// size when `half`.
+    pub fn from_sequence(
+        seq: &Sequence,
+        range: std::ops::Range<usize>,
+        half: bool,
+    ) -> Result<Frames> {
+        let mut camera = *seq.camera();
+        if half {
+            camera = camera.scaled(0.5);
+            // half_size drops an odd last row/column
+            camera.width = seq.camera().width / 2;
+            camera.height = seq.camera().height / 2;
+        }
+        let mut f = Frames {
+            name: format!("{}[{}..{}]", seq.name(), range.start, range.end),
+            camera,
+            images: Vec::new(),
+            poses: Vec::new(),
+            timestamps: Vec::new(),
+        };
+        for i in range {
+            let gt = seq.ground_truth(i).ok_or_else(|| {
+                Error::InvalidArgument(format!("{}: frame {i} has no ground truth", seq.name()))
+            })?;
+            let img = seq.image(i)?;
+            let (w, h) = (img.width as usize, img.height as usize);
+            let pixels = if half {
+                half_size(&img.data, w, h).0
+            } else {
+                img.data.clone()
+            };
+            f.images.push(pixels);
+            f.poses.push(gt);
+            f.timestamps.push(seq.timestamp(i).unwrap_or(0.0));
+        }
+        if f.images.len() < 2 {
+            return Err(Error::InvalidArgument(format!(
+                "{}: fewer than 2 frames",
+                f.name
+            )));
+        }
+        Ok(f)
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.images.len()
+    }
+
+    /// True without frames.
+    pub fn is_empty(&self) -> bool {
+        self.images.is_empty()
+    }
+}
+
+/// Settings of the VO env.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VoEnvConfig {
+    /// Frames per training episode (a random clip; the whole sequence when
+    /// it is shorter).
+    pub clip_frames: usize,
+    /// Reward weights.
+    pub reward: RewardConfig,
+}
+
+impl Default for VoEnvConfig {
+    fn default() -> Self {
+        VoEnvConfig {
+            clip_frames: 100,
+            reward: RewardConfig::default(),
+        }
+    }
+}
+
+/// Observation of a VO report (raw stats; the trainer normalises).
+pub fn observe(report: &vo_core::FrameReport, privileged: [f32; 7]) -> Observation {
+    Observation {
+        stats: report.map_stats,
+        keypoints: report
+            .keypoints
+            .iter()
+            .take(MAX_KEYPOINTS)
+            .map(|k| [k.inv_depth, k.u, k.v])
+            .collect(),
+        privileged,
+        valid: report.is_agent_step(),
+    }
+}
+
+/// One VO environment over a shared pool of sequences.
+pub struct VoEnv {
+    pool: Arc<Vec<Frames>>,
+    config: VoEnvConfig,
+    vo_config: Config,
+    vo: Option<Vo<Vec<u8>>>,
+    rng: Rng,
+    seq: usize,
+    t: usize,
+    end: usize,
+    window: ErrorWindow,
+    e_tran: Option<f64>,
+    valid: bool,
+    /// Fixed clip `(sequence, start, end)` instead of random ones (evaluation).
+    fixed: Option<(usize, usize, usize)>,
+}
+
+impl VoEnv {
+    /// A training env sampling clips from `pool`.
+    pub fn new(pool: Arc<Vec<Frames>>, config: VoEnvConfig, vo_config: Config, seed: u64) -> VoEnv {
+        VoEnv {
+            pool,
+            config,
+            vo_config,
+            vo: None,
+            rng: Rng::new(seed),
+            seq: 0,
+            t: 0,
+            end: 0,
+            window: ErrorWindow::default(),
+            e_tran: None,
+            valid: false,
+            fixed: None,
+        }
+    }
+
+    /// Always replay frames `start..end` of sequence `seq` (evaluation).
+    pub fn with_fixed_clip(mut self, seq: usize, start: usize, end: usize) -> VoEnv {
+        self.fixed = Some((seq, start, end));
+        self
+    }
+
+    /// Current frame index and estimated pose (when tracking).
+    pub fn current(&self) -> Option<(usize, Se3, Se3)> {
+        let vo = self.vo.as_ref()?;
+        let f = self.pool.get(self.seq)?;
+        (vo.stage() == Stage::Tracking).then(|| (self.t, vo.report().pose, f.poses[self.t]))
+    }
+
+    fn privileged(&self) -> [f32; 7] {
+        let mut p = [0.0f32; 7];
+        p[0] = self.e_tran.unwrap_or(0.0) as f32;
+        if let Some(f) = self.pool.get(self.seq) {
+            if self.t + 1 < self.end {
+                let rel = f.poses[self.t].inverse() * f.poses[self.t + 1];
+                let r = rel.rotation.log();
+                for k in 0..3 {
+                    p[1 + k] = rel.translation[k] as f32;
+                    p[4 + k] = r[k] as f32;
+                }
+            }
+        }
+        p
+    }
+
+    /// Process frame `self.t`; returns (report clone, vo seconds, failed).
+    fn process(&mut self, decisions: Decisions) -> (Option<vo_core::FrameReport>, f32, f32) {
+        let t_render = Instant::now();
+        let Some(f) = self.pool.get(self.seq) else {
+            return (None, 0.0, 0.0);
+        };
+        let (w, h) = (f.camera.width as usize, f.camera.height as usize);
+        let view = ImageView::new(&f.images[self.t], w, h);
+        let render_s = t_render.elapsed().as_secs_f32();
+        let t_vo = Instant::now();
+        let gt = f.poses[self.t];
+        let ts = f.timestamps[self.t];
+        let report = match (self.vo.as_mut(), view) {
+            (Some(vo), Ok(view)) => vo.process(view, ts, decisions, Some(&gt)).ok().cloned(),
+            _ => None,
+        };
+        (report, t_vo.elapsed().as_secs_f32(), render_s)
+    }
+}
+
+impl Env for VoEnv {
+    fn reset(&mut self) -> Observation {
+        let (seq, start, end) = match self.fixed {
+            Some(c) => c,
+            None => {
+                let seq = self.rng.below(self.pool.len());
+                let n = self.pool[seq].len();
+                let len = self.config.clip_frames.clamp(2, n);
+                let start = self.rng.below(n - len + 1);
+                (seq, start, start + len)
+            }
+        };
+        self.seq = seq;
+        self.t = start;
+        self.end = end;
+        self.window.clear();
+        self.e_tran = None;
+        let camera = self.pool[seq].camera;
+        let needs_new = self.vo.as_ref().is_none_or(|vo| *vo.camera() != camera);
+        if needs_new {
+            let storage = vec![0u8; storage_bytes(camera.width as usize, camera.height as usize)];
+            self.vo = Vo::new(camera, self.vo_config, storage).ok();
+        } else if let Some(vo) = self.vo.as_mut() {
+            vo.reset();
+        }
+        let (report, _, _) = self.process(Decisions::HEURISTIC);
+        self.valid = false;
+        match report {
+            Some(r) => observe(&r, self.privileged()),
+            None => Observation::default(),
+        }
+    }
+
+    fn step(&mut self, action: Action) -> Step {
+        let decided = self.valid;
+        let decisions = if decided {
+            Decisions::from_action_indices(action.keyframe, action.grid)
+        } else {
+            Decisions::HEURISTIC
+        };
+        self.t += 1;
+        let (report, vo_s, render_s) = self.process(decisions);
+        let Some(report) = report else {
+            // The VO rejected the frame: end the episode as a failure.
+            self.valid = false;
+            return Step {
+                observation: Observation::default(),
+                reward: 0.0,
+                done: true,
+                info: StepInfo {
+                    failed: true,
+                    vo_s,
+                    render_s,
+                    ..StepInfo::default()
+                },
+            };
+        };
+        self.e_tran = None;
+        if report.stage == Stage::Tracking {
+            let gt = self.pool[self.seq].poses[self.t].translation;
+            self.e_tran = self.window.push(report.pose.translation, gt);
+        } else {
+            self.window.clear();
+        }
+        let reward = if decided {
+            self.config
+                .reward
+                .reward(self.e_tran, action.keyframe == 1, report.tracked)
+        } else {
+            0.0
+        };
+        let failed = report.stage == Stage::Lost;
+        let done = failed || self.t + 1 >= self.end;
+        let observation = observe(&report, self.privileged());
+        self.valid = observation.valid;
+        Step {
+            observation,
+            reward,
+            done,
+            info: StepInfo {
+                keyframe_inserted: report.keyframe_inserted,
+                e_tran: self.e_tran.map(|e| e as f32),
+                failed,
+                vo_s,
+                render_s,
+            },
+        }
+    }
+}
