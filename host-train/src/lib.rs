@@ -1,8 +1,8 @@
 //! `host-train`: everything of rlvo that runs on a host with std.
 //!
 //! Datasets and trajectory files ([`dataset`], [`trajectory`]), evaluation
-//! ([`eval`]), synthetic worlds and sequences ([`synth`]), and the `rlvo` CLI's
-//! commands ([`cli`]).
+//! ([`eval`]), synthetic worlds and sequences ([`synth`]), reinforcement
+//! learning of the agent ([`rl`]), and the `rlvo` CLI's commands ([`cli`]).
 #![forbid(unsafe_code)]
 
 pub mod cli;
@@ -12,6 +12,7 @@ pub mod eval;
 pub mod perturb;
 pub mod plot;
 pub mod synth;
+pub mod rl;
 #[cfg(test)]
 mod testutil;
 mod textfile;
