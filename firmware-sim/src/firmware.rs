@@ -1,0 +1,288 @@
+//! The flight-controller main loop, `no_std` and allocation-free.
+//!
+//! Per frame: if the previous frame was an agent step (tracking then and
+//! before), the policy turns that frame's report into decisions for this
+//! frame (keyframe yes/no, grid cell size); otherwise the VO's heuristics
+//! run. Then the VO processes the frame and a [`Telemetry`] record goes out.
+//! The decision for frame `t` is thus taken from what the VO reported after
+//! frame `t - 1`: the agent never sees a frame before the VO has processed
+//! it, as on the vehicle.
+//!
+//! All memory is borrowed from the caller and sized at compile time: the
+//! VO's pyramid storage ([`STORAGE_BYTES`]), the model, one frame buffer
+//! ([`FRAME_BUF_BYTES`]). The host puts them on the heap once at start-up,
+//! the Cortex-M7 image in `static`s.
+
+use agent_core::dims::{N_GRID, N_LOGITS};
+use agent_core::{Action, ModelF32, Observation};
+use vo_core::{Camera, Config, Decisions, ImageView, Stage, Vo};
+
+use crate::error::Error;
+use crate::replay::{ByteSource, Frame, ReplayReader, FRAME_PAYLOAD_OVERHEAD, RECORD_OVERHEAD};
+use crate::telemetry::{Telemetry, TelemetrySink, TELEMETRY_MAX};
+
+/// Widest frame the firmware is built for.
+pub const MAX_WIDTH: usize = 320;
+/// Tallest frame the firmware is built for.
+pub const MAX_HEIGHT: usize = 240;
+/// Largest frame in pixels.
+pub const MAX_FRAME_PIXELS: usize = MAX_WIDTH * MAX_HEIGHT;
+/// Bytes of the VO's image storage (two pyramids of the largest frame).
+pub const STORAGE_BYTES: usize = vo_core::storage_bytes(MAX_WIDTH, MAX_HEIGHT);
+/// Bytes of the frame buffer: one replay record of the largest frame.
+pub const FRAME_BUF_BYTES: usize = MAX_FRAME_PIXELS + FRAME_PAYLOAD_OVERHEAD + RECORD_OVERHEAD;
+
+/// A policy the loop can run: logits from an observation, and the grid
+/// table its grid head indexes.
+pub trait Policy {
+    /// The network's logits (keyframe head, then grid head).
+    fn logits(&self, obs: &Observation) -> [f32; N_LOGITS];
+    /// Grid cell sizes (pixels) of the grid head, in logit order.
+    fn grid_table(&self) -> &[u16; N_GRID];
+}
+
+impl Policy for ModelF32 {
+    fn logits(&self, obs: &Observation) -> [f32; N_LOGITS] {
+        agent_core::forward_f32_logits(self, obs)
+    }
+    fn grid_table(&self) -> &[u16; N_GRID] {
+        &self.header.grid_cell_px
+    }
+}
+
+/// Load an f32 blob from a byte slice (as if from flash) into `model`.
+pub fn load_blob_f32(blob: &[u8], model: &mut ModelF32) -> Result<(), Error> {
+    agent_core::decode_f32(blob, model).map_err(Error::Blob)
+}
+
+/// A monotonic tick counter (host: nanoseconds; Cortex-M: SysTick cycles).
+pub trait Clock {
+    /// The current tick count.
+    fn ticks(&mut self) -> u64;
+}
+
+/// A clock that always reads 0 (for runs where time does not matter).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoClock;
+
+impl Clock for NoClock {
+    fn ticks(&mut self) -> u64 {
+        0
+    }
+}
+
+/// What one frame produced.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameResult {
+    /// The telemetry record sent for the frame.
+    pub telemetry: Telemetry,
+    /// Ticks spent in the VO.
+    pub vo_ticks: u64,
+    /// Ticks spent in the policy (0 when the heuristic decided).
+    pub agent_ticks: u64,
+}
+
+/// Totals over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Totals {
+    /// Frames processed.
+    pub frames: u32,
+    /// Frames after which the VO was tracking.
+    pub tracking: u32,
+    /// Frames the agent decided.
+    pub agent_steps: u32,
+    /// Keyframes inserted.
+    pub keyframes: u32,
+    /// Times the VO was lost (and reset).
+    pub lost: u32,
+    /// Ticks in the VO, all frames.
+    pub vo_ticks: u64,
+    /// Ticks in the policy, all frames.
+    pub agent_ticks: u64,
+    /// Most ticks of one frame in the VO.
+    pub vo_ticks_max: u64,
+    /// Most ticks of one policy step.
+    pub agent_ticks_max: u64,
+}
+
+impl Totals {
+    fn add(&mut self, r: &FrameResult) {
+        self.frames += 1;
+        let t = &r.telemetry;
+        self.tracking += u32::from(t.stage == Stage::Tracking);
+        self.agent_steps += u32::from(t.action.is_some());
+        self.keyframes += u32::from(t.keyframe);
+        self.lost += u32::from(t.stage == Stage::Lost);
+        self.vo_ticks += r.vo_ticks;
+        self.agent_ticks += r.agent_ticks;
+        self.vo_ticks_max = self.vo_ticks_max.max(r.vo_ticks);
+        self.agent_ticks_max = self.agent_ticks_max.max(r.agent_ticks);
+    }
+}
+
+/// The onboard state: the VO (with borrowed pyramid storage), the policy
+/// and the observation buffer.
+pub struct Firmware<'a, P: Policy> {
+    vo: Vo<&'a mut [u8]>,
+    policy: &'a P,
+    obs: Observation,
+    processed: u32,
+}
+
+impl<'a, P: Policy> Firmware<'a, P> {
+    /// Set up for `camera` (at most [`MAX_WIDTH`] x [`MAX_HEIGHT`]) with the
+    /// VO `config`; `storage` needs `vo_core::storage_bytes` of the camera.
+    pub fn new(
+        camera: Camera,
+        config: Config,
+        storage: &'a mut [u8],
+        policy: &'a P,
+    ) -> Result<Self, Error> {
+        let pixels = camera.width.saturating_mul(camera.height);
+        if camera.width as usize > MAX_WIDTH
+            || camera.height as usize > MAX_HEIGHT
+            || pixels as usize > MAX_FRAME_PIXELS
+        {
+            return Err(Error::FrameSize {
+                frame: 0,
+                expected: MAX_FRAME_PIXELS as u32,
+                found: pixels,
+            });
+        }
+        Ok(Self {
+            vo: Vo::new(camera, config, storage)?,
+            policy,
+            obs: Observation::default(),
+            processed: 0,
+        })
+    }
+
+    /// Bytes of this state (the VO without its storage, the observation).
+    pub const STATE_BYTES: usize = core::mem::size_of::<Self>();
+
+    /// The VO.
+    pub fn vo(&self) -> &Vo<&'a mut [u8]> {
+        &self.vo
+    }
+
+    /// Process one frame.
+    pub fn step<C: Clock>(
+        &mut self,
+        frame: &Frame<'_>,
+        clock: &mut C,
+    ) -> Result<FrameResult, Error> {
+        let t0 = clock.ticks();
+        let mut action = None;
+        let mut decisions = Decisions::HEURISTIC;
+        if self.processed > 0 && self.vo.report().is_agent_step() {
+            let report = self.vo.report();
+            self.obs.stats = report.map_stats;
+            self.obs.keypoints.clear();
+            // same capacity (180) on both sides; a larger report would be cut
+            for kp in report.keypoints.iter() {
+                if self.obs.keypoints.push(*kp).is_err() {
+                    break;
+                }
+            }
+            let logits = self.policy.logits(&self.obs);
+            let a = Action::argmax(&logits);
+            decisions = a.decisions(self.policy.grid_table());
+            action = Some((a.keyframe as u8, a.grid as u8));
+        }
+        let t1 = clock.ticks();
+        let cam = self.vo.camera();
+        let image = ImageView::new(frame.pixels, cam.width as usize, cam.height as usize)?;
+        let gt = frame.gt_se3();
+        let report = self
+            .vo
+            .process(image, frame.timestamp, decisions, gt.as_ref())?;
+        let t2 = clock.ticks();
+        self.processed += 1;
+        Ok(FrameResult {
+            telemetry: Telemetry {
+                frame: frame.index,
+                timestamp: frame.timestamp,
+                stage: report.stage,
+                pose: report.pose.to_array7(),
+                keyframe: report.keyframe_inserted,
+                grid_cell_px: report.grid_cell_px,
+                action,
+                tracked: report.tracked,
+            },
+            vo_ticks: t2.saturating_sub(t1),
+            agent_ticks: t1.saturating_sub(t0),
+        })
+    }
+
+    /// Run the rest of `reader` through the loop: one frame at a time into
+    /// `frame_buf`, telemetry to `sink`, `on_frame` after each frame (the
+    /// per-frame report). Stops at the first error.
+    pub fn run<S: ByteSource, C: Clock, T: TelemetrySink>(
+        &mut self,
+        reader: &mut ReplayReader<S>,
+        frame_buf: &mut [u8],
+        clock: &mut C,
+        sink: &mut T,
+        mut on_frame: impl FnMut(&FrameResult),
+    ) -> Result<Totals, Error> {
+        let mut totals = Totals::default();
+        let mut out = [0u8; TELEMETRY_MAX];
+        while let Some(frame) = reader.next_frame(frame_buf)? {
+            let r = self.step(&frame, clock)?;
+            sink.send(r.telemetry.encode(&mut out)?)?;
+            totals.add(&r);
+            on_frame(&r);
+        }
+        Ok(totals)
+    }
+}
+
+/// Write the per-frame report line (host and firmware print the same).
+pub fn write_frame_line<W: core::fmt::Write>(
+    w: &mut W,
+    r: &FrameResult,
+    ticks_per_us: u64,
+) -> core::fmt::Result {
+    let t = &r.telemetry;
+    let us = |ticks: u64| ticks / ticks_per_us.max(1);
+    write!(
+        w,
+        "frame {:4} t={:.3} stage={:?} kf={} grid={} tracked={} ",
+        t.frame, t.timestamp, t.stage, t.keyframe as u8, t.grid_cell_px, t.tracked
+    )?;
+    match t.action {
+        Some((k, g)) => write!(w, "decision=agent({k},{g})")?,
+        None => write!(w, "decision=heuristic")?,
+    }
+    write!(
+        w,
+        " vo_us={} agent_us={}",
+        us(r.vo_ticks),
+        us(r.agent_ticks)
+    )
+}
+
+/// Write the end-of-run totals line.
+pub fn write_totals_line<W: core::fmt::Write>(
+    w: &mut W,
+    t: &Totals,
+    ticks_per_us: u64,
+) -> core::fmt::Result {
+    let us = |ticks: u64| ticks / ticks_per_us.max(1);
+    let n = u64::from(t.frames.max(1));
+    let agent_n = u64::from(t.agent_steps.max(1));
+    write!(
+        w,
+        "totals: frames={} tracking={} agent_steps={} keyframes={} lost={} \
+         vo_us_mean={} vo_us_max={} agent_us_mean={} agent_us_max={}",
+        t.frames,
+        t.tracking,
+        t.agent_steps,
+        t.keyframes,
+        t.lost,
+        us(t.vo_ticks) / n,
+        us(t.vo_ticks_max),
+        us(t.agent_ticks) / agent_n,
+        us(t.agent_ticks_max)
+    )
+}

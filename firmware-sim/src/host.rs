@@ -1,0 +1,193 @@
+//! The firmware loop on the host (`std`): timing with `Instant`, memory
+//! allocated once at start-up, a per-frame log and totals.
+//!
+//! [`HostFirmware::start`] does every allocation; [`HostFirmware::run`]
+//! allocates nothing (proved by `tests/no_heap.rs` with a counting global
+//! allocator).
+
+use std::time::Instant;
+
+use agent_core::ModelF32;
+use vo_core::{Camera, Config, Se3, So3, Vec3};
+
+use crate::error::Error;
+use crate::firmware::{
+    load_blob_f32, Clock, Firmware, FrameResult, Totals, FRAME_BUF_BYTES, STORAGE_BYTES,
+};
+use crate::replay::{ReplayHeader, ReplayReader, ReplayWriter, SliceSource};
+
+/// Nanoseconds since the clock was made.
+#[derive(Clone, Copy, Debug)]
+pub struct HostClock(Instant);
+
+impl Default for HostClock {
+    fn default() -> Self {
+        Self(Instant::now())
+    }
+}
+
+impl Clock for HostClock {
+    fn ticks(&mut self) -> u64 {
+        u64::try_from(self.0.elapsed().as_nanos()).unwrap_or(u64::MAX)
+    }
+}
+
+/// Static memory of the loop, in bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Memory {
+    /// VO state, policy reference and observation ([`Firmware`]).
+    pub state: usize,
+    /// VO pyramid storage.
+    pub storage: usize,
+    /// The decoded model.
+    pub model: usize,
+    /// The frame buffer.
+    pub frame_buf: usize,
+}
+
+impl Memory {
+    /// All of it.
+    pub fn total(&self) -> usize {
+        self.state + self.storage + self.model + self.frame_buf
+    }
+}
+
+/// What a host run produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostRun {
+    /// Replay header.
+    pub header: ReplayHeader,
+    /// Per-frame results (times in nanoseconds).
+    pub frames: Vec<FrameResult>,
+    /// Totals.
+    pub totals: Totals,
+    /// The telemetry stream, as the firmware would send it.
+    pub telemetry: Vec<u8>,
+    /// Static memory.
+    pub memory: Memory,
+}
+
+/// The loop's memory, allocated at start-up: the model, the VO storage, the
+/// frame buffer and the output buffers (sized for the replay's frame count).
+pub struct HostFirmware<'r> {
+    reader: ReplayReader<SliceSource<'r>>,
+    model: Box<ModelF32>,
+    storage: Vec<u8>,
+    frame_buf: Vec<u8>,
+    frames: Vec<FrameResult>,
+    telemetry: Vec<u8>,
+    config: Config,
+}
+
+impl<'r> HostFirmware<'r> {
+    /// Open the replay, load the blob and allocate everything.
+    pub fn start(replay: &'r [u8], blob: &[u8], config: Config) -> Result<Self, Error> {
+        let reader = ReplayReader::open(SliceSource::new(replay))?;
+        let mut model = Box::new(ModelF32::zeroed());
+        load_blob_f32(blob, &mut model)?;
+        let n = reader.header().frame_count as usize;
+        Ok(Self {
+            reader,
+            model,
+            storage: vec![0u8; STORAGE_BYTES],
+            frame_buf: vec![0u8; FRAME_BUF_BYTES],
+            frames: Vec::with_capacity(n),
+            telemetry: Vec::with_capacity(n * crate::telemetry::TELEMETRY_MAX),
+            config,
+        })
+    }
+
+    /// Run the loop over the whole replay; allocates nothing.
+    pub fn run(&mut self) -> Result<(Totals, Memory), Error> {
+        let camera = self.reader.camera()?;
+        let mut fw = Firmware::new(camera, self.config, &mut self.storage, &*self.model)?;
+        let mut clock = HostClock::default();
+        let frames = &mut self.frames;
+        let totals = fw.run(
+            &mut self.reader,
+            &mut self.frame_buf,
+            &mut clock,
+            &mut self.telemetry,
+            |r| frames.push(*r),
+        )?;
+        let memory = Memory {
+            state: Firmware::<ModelF32>::STATE_BYTES,
+            storage: self.storage.len(),
+            model: core::mem::size_of::<ModelF32>(),
+            frame_buf: self.frame_buf.len(),
+        };
+        Ok((totals, memory))
+    }
+
+    /// The results.
+    pub fn finish(self, totals: Totals, memory: Memory) -> HostRun {
+        HostRun {
+            header: *self.reader.header(),
+            frames: self.frames,
+            totals,
+            telemetry: self.telemetry,
+            memory,
+        }
+    }
+}
+
+/// Run a replay with an f32 blob on the host: start, run, finish.
+pub fn run_host(replay: &[u8], blob: &[u8], config: Config) -> Result<HostRun, Error> {
+    let mut fw = HostFirmware::start(replay, blob, config)?;
+    let (totals, memory) = fw.run()?;
+    Ok(fw.finish(totals, memory))
+}
+
+/// An f32 blob of a randomly initialised (untrained) policy, seeded: a
+/// stand-in for smoke runs and tests when no trained blob is at hand.
+pub fn random_policy_blob(seed: u64) -> Result<Vec<u8>, Error> {
+    let mut model = Box::new(ModelF32::zeroed());
+    agent_core::synthetic::random_model(seed, &mut model);
+    let mut out = vec![0u8; agent_core::blob::F32_BLOB_MAX_LEN];
+    let n =
+        agent_core::encode_f32(&model.params(), &model.header, &mut out).map_err(Error::Blob)?;
+    out.truncate(n);
+    Ok(out)
+}
+
+/// Texture of the synthetic wall: a mosaic of 0.1 m cells of hashed
+/// brightness (corners everywhere, no repetition to alias KLT), plus a
+/// smooth shading.
+fn wall_texture(x: f64, y: f64) -> f64 {
+    let (ix, iy) = ((x * 10.0).floor() as i64, (y * 10.0).floor() as i64);
+    let mut h = (ix.wrapping_mul(73_856_093) ^ iy.wrapping_mul(19_349_663)) as u64;
+    h ^= h >> 13;
+    h = h.wrapping_mul(0x5bd1_e995);
+    h ^= h >> 15;
+    30.0 + (h % 180) as f64 + 20.0 * (3.0 * x).sin() * (2.0 * y).cos()
+}
+
+/// A replay of a camera sliding sideways (5 cm a frame) and slightly
+/// forward in front of a textured wall 2 m away, rendered exactly (2x2
+/// supersampling) with its ground-truth poses: the VO initialises from the
+/// GT and then tracks, so the agent gets to decide.
+pub fn synthetic_wall_replay(width: u32, height: u32, frames: u32) -> Result<Vec<u8>, Error> {
+    let f = 0.9 * width as f64;
+    let (cx, cy) = (width as f64 / 2.0 - 0.5, height as f64 / 2.0 - 0.5);
+    let cam = Camera::pinhole(width, height, f, f, cx, cy);
+    let mut w = ReplayWriter::new(Vec::new(), &cam, frames)?;
+    for i in 0..frames {
+        let t = Vec3::new(0.05 * i as f64, 0.005 * i as f64, 0.01 * i as f64);
+        let depth = 2.0 - t.z;
+        let mut px = Vec::with_capacity((width * height) as usize);
+        for v in 0..height {
+            for u in 0..width {
+                let mut acc = 0.0;
+                for (du, dv) in [(-0.25, -0.25), (0.25, -0.25), (-0.25, 0.25), (0.25, 0.25)] {
+                    let x = t.x + depth * (u as f64 + du - cx) / f;
+                    let y = t.y + depth * (v as f64 + dv - cy) / f;
+                    acc += wall_texture(x, y);
+                }
+                px.push((acc / 4.0).round().clamp(0.0, 255.0) as u8);
+            }
+        }
+        let gt = Se3::new(So3::identity(), t);
+        w.write_frame(0.05 * i as f64, Some(&gt), &px)?;
+    }
+    w.finish()
+}

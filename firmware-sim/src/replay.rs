@@ -1,0 +1,569 @@
+//! The compact replay format: a recorded camera sequence the firmware can
+//! parse without an allocator.
+//!
+//! ```text
+//! file    := MAGIC "RLVOREPL" (8 bytes) | version u16 LE | record(header) | record(frame) * frame_count
+//! record  := len u32 LE | payload [len bytes, postcard] | crc32(payload) u32 LE
+//! header  := ReplayHeader  (calibration with the frame size, frame count)
+//! frame   := index u32, timestamp f64, optional GT pose [tx ty tz qx qy qz qw], pixels (u8, row-major)
+//! ```
+//!
+//! Every record carries its own CRC-32, so a corrupted frame is detected
+//! where it is, and each record is length-prefixed, so a reader streaming
+//! from a camera driver or a semihosting file needs only one frame buffer.
+//! Frame pixels deserialise as a borrowed slice of that buffer (zero copy).
+
+use serde::{Deserialize, Serialize};
+use vo_core::{Camera, Distortion, Se3, So3, Vec3};
+
+use crate::crc32::crc32;
+use crate::error::Error;
+
+/// First bytes of every replay file.
+pub const MAGIC: [u8; 8] = *b"RLVOREPL";
+/// Format version this build reads and writes.
+pub const VERSION: u16 = 1;
+/// Bytes of a record besides its payload (length prefix + CRC).
+pub const RECORD_OVERHEAD: usize = 8;
+/// Upper bound on the postcard bytes of a frame payload besides its pixels
+/// (index, timestamp, pose option, slice length varint).
+pub const FRAME_PAYLOAD_OVERHEAD: usize = 5 + 8 + 1 + 7 * 8 + 5;
+/// Upper bound on the header payload.
+pub const HEADER_PAYLOAD_MAX: usize = 128;
+
+/// Lens distortion as stored in a replay (mirrors [`vo_core::Distortion`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum DistortionRecord {
+    /// No distortion.
+    None,
+    /// Radial-tangential `k1 k2 p1 p2`.
+    RadTan([f64; 4]),
+    /// Equidistant `k1 k2 k3 k4`.
+    Equidistant([f64; 4]),
+}
+
+/// The calibration as stored in a replay (mirrors [`vo_core::Camera`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CameraRecord {
+    /// Frame width in pixels.
+    pub width: u32,
+    /// Frame height in pixels.
+    pub height: u32,
+    /// Intrinsics `fx fy cx cy`.
+    pub intrinsics: [f64; 4],
+    /// Lens distortion.
+    pub distortion: DistortionRecord,
+}
+
+impl From<&Camera> for CameraRecord {
+    fn from(c: &Camera) -> Self {
+        let distortion = match c.distortion {
+            Distortion::None => DistortionRecord::None,
+            Distortion::RadTan { k1, k2, p1, p2 } => DistortionRecord::RadTan([k1, k2, p1, p2]),
+            Distortion::Equidistant { k1, k2, k3, k4 } => {
+                DistortionRecord::Equidistant([k1, k2, k3, k4])
+            }
+        };
+        Self {
+            width: c.width,
+            height: c.height,
+            intrinsics: [c.fx, c.fy, c.cx, c.cy],
+            distortion,
+        }
+    }
+}
+
+impl CameraRecord {
+    /// The `vo_core` camera; [`Error::InvalidCamera`] for a zero size, a
+    /// non-finite value or a non-positive focal length.
+    pub fn camera(&self) -> Result<Camera, Error> {
+        let [fx, fy, cx, cy] = self.intrinsics;
+        let coeffs = match self.distortion {
+            DistortionRecord::None => [0.0; 4],
+            DistortionRecord::RadTan(k) | DistortionRecord::Equidistant(k) => k,
+        };
+        let finite = self
+            .intrinsics
+            .iter()
+            .chain(coeffs.iter())
+            .all(|v| v.is_finite());
+        if self.width == 0 || self.height == 0 || !finite || fx <= 0.0 || fy <= 0.0 {
+            return Err(Error::InvalidCamera);
+        }
+        let distortion = match self.distortion {
+            DistortionRecord::None => Distortion::None,
+            DistortionRecord::RadTan([k1, k2, p1, p2]) => Distortion::RadTan { k1, k2, p1, p2 },
+            DistortionRecord::Equidistant([k1, k2, k3, k4]) => {
+                Distortion::Equidistant { k1, k2, k3, k4 }
+            }
+        };
+        Ok(Camera {
+            width: self.width,
+            height: self.height,
+            fx,
+            fy,
+            cx,
+            cy,
+            distortion,
+        })
+    }
+}
+
+/// The replay header record.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReplayHeader {
+    /// Calibration; its `width x height` is the frame size.
+    pub camera: CameraRecord,
+    /// Number of frame records that follow.
+    pub frame_count: u32,
+}
+
+impl ReplayHeader {
+    /// Pixels per frame (`width * height`), saturating.
+    pub fn frame_pixels(&self) -> u32 {
+        self.camera.width.saturating_mul(self.camera.height)
+    }
+
+    /// Buffer bytes a reader needs for one frame record.
+    pub fn frame_record_capacity(&self) -> usize {
+        (self.frame_pixels() as usize)
+            .saturating_add(FRAME_PAYLOAD_OVERHEAD)
+            .saturating_add(RECORD_OVERHEAD)
+    }
+}
+
+/// One frame record; `pixels` borrows the reader's buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Frame<'a> {
+    /// Frame index, 0-based and consecutive.
+    pub index: u32,
+    /// Timestamp in seconds.
+    pub timestamp: f64,
+    /// Ground-truth `T_world_cam` as `[tx ty tz qx qy qz qw]`, when recorded.
+    pub gt_pose: Option<[f64; 7]>,
+    /// Greyscale pixels, row-major, `width * height` bytes.
+    #[serde(borrow)]
+    pub pixels: &'a [u8],
+}
+
+impl Frame<'_> {
+    /// The ground-truth pose, if recorded and a valid rotation.
+    pub fn gt_se3(&self) -> Option<Se3> {
+        let p = self.gt_pose?;
+        let r = So3::from_quaternion_xyzw(p[3], p[4], p[5], p[6])?;
+        Some(Se3::new(r, Vec3::new(p[0], p[1], p[2])))
+    }
+}
+
+/// Where a reader gets its bytes: a slice in flash/RAM, a file, a driver.
+pub trait ByteSource {
+    /// Fill `buf` completely; `Ok(false)` if the source ended first (what
+    /// was read is then unspecified), `Err` on a device error.
+    fn read_exact(&mut self, buf: &mut [u8]) -> Result<bool, Error>;
+}
+
+/// A [`ByteSource`] over a byte slice (a replay in memory or flash).
+#[derive(Clone, Debug)]
+pub struct SliceSource<'a> {
+    data: &'a [u8],
+}
+
+impl<'a> SliceSource<'a> {
+    /// Read from `data`.
+    pub fn new(data: &'a [u8]) -> Self {
+        Self { data }
+    }
+}
+
+impl ByteSource for SliceSource<'_> {
+    fn read_exact(&mut self, buf: &mut [u8]) -> Result<bool, Error> {
+        match (self.data.get(..buf.len()), self.data.get(buf.len()..)) {
+            (Some(head), Some(rest)) => {
+                buf.copy_from_slice(head);
+                self.data = rest;
+                Ok(true)
+            }
+            _ => {
+                self.data = &[];
+                Ok(false)
+            }
+        }
+    }
+}
+
+/// Read one record into `buf`; returns the payload length. The payload is
+/// `buf[..len]`, checked against its CRC.
+fn read_record<S: ByteSource>(src: &mut S, buf: &mut [u8], record: u32) -> Result<usize, Error> {
+    let mut word = [0u8; 4];
+    if !src.read_exact(&mut word)? {
+        return Err(Error::Truncated { record });
+    }
+    let len = u32::from_le_bytes(word);
+    let capacity = u32::try_from(buf.len()).unwrap_or(u32::MAX);
+    let Some(payload) = buf.get_mut(..len as usize) else {
+        return Err(Error::FrameTooLarge {
+            record,
+            needed: len,
+            capacity,
+        });
+    };
+    if !src.read_exact(payload)? || !src.read_exact(&mut word)? {
+        return Err(Error::Truncated { record });
+    }
+    if crc32(payload) != u32::from_le_bytes(word) {
+        return Err(Error::Checksum { record });
+    }
+    Ok(len as usize)
+}
+
+/// Streams a replay one frame at a time through a caller-owned buffer.
+#[derive(Debug)]
+pub struct ReplayReader<S> {
+    src: S,
+    header: ReplayHeader,
+    next: u32,
+}
+
+impl<S: ByteSource> ReplayReader<S> {
+    /// Read and check the magic, version and header.
+    pub fn open(mut src: S) -> Result<Self, Error> {
+        let mut magic = [0u8; 10];
+        if !src.read_exact(&mut magic)? {
+            return Err(Error::Truncated { record: 0 });
+        }
+        if magic[..8] != MAGIC {
+            return Err(Error::BadMagic);
+        }
+        let version = u16::from_le_bytes([magic[8], magic[9]]);
+        if version != VERSION {
+            return Err(Error::UnsupportedVersion { found: version });
+        }
+        let mut buf = [0u8; HEADER_PAYLOAD_MAX];
+        let len = read_record(&mut src, &mut buf, 0)?;
+        let payload = buf.get(..len).ok_or(Error::Malformed { record: 0 })?;
+        let header: ReplayHeader =
+            postcard::from_bytes(payload).map_err(|_| Error::Malformed { record: 0 })?;
+        header.camera.camera()?;
+        Ok(Self {
+            src,
+            header,
+            next: 0,
+        })
+    }
+
+    /// The header.
+    pub fn header(&self) -> &ReplayHeader {
+        &self.header
+    }
+
+    /// The calibration (checked in [`open`](Self::open)).
+    pub fn camera(&self) -> Result<Camera, Error> {
+        self.header.camera.camera()
+    }
+
+    /// The next frame, decoded into `buf` (at least
+    /// [`ReplayHeader::frame_record_capacity`] bytes for any frame to fit);
+    /// `Ok(None)` after the header's frame count.
+    pub fn next_frame<'b>(&mut self, buf: &'b mut [u8]) -> Result<Option<Frame<'b>>, Error> {
+        if self.next >= self.header.frame_count {
+            return Ok(None);
+        }
+        let index = self.next;
+        let record = index.saturating_add(1);
+        let expected = self.header.frame_pixels();
+        // any failure leaves the stream mid-record: poison the reader so it
+        // stops for good instead of misparsing what follows
+        self.next = self.header.frame_count;
+        let len = read_record(&mut self.src, buf, record)?;
+        let payload = buf.get(..len).ok_or(Error::Malformed { record })?;
+        let frame: Frame<'b> =
+            postcard::from_bytes(payload).map_err(|_| Error::Malformed { record })?;
+        if frame.index != index {
+            return Err(Error::FrameOrder {
+                expected: index,
+                found: frame.index,
+            });
+        }
+        if frame.pixels.len() != expected as usize {
+            return Err(Error::FrameSize {
+                frame: index,
+                expected,
+                found: u32::try_from(frame.pixels.len()).unwrap_or(u32::MAX),
+            });
+        }
+        self.next = index + 1;
+        Ok(Some(frame))
+    }
+}
+
+/// Encode one record (`len | payload | crc`) of `value` into `out`; returns
+/// the bytes used. Used by the host writer and by tests on the firmware side.
+pub fn encode_record<T: Serialize>(value: &T, out: &mut [u8]) -> Result<usize, Error> {
+    let (prefix, rest) = out.split_at_mut_checked(4).ok_or(Error::Io)?;
+    let len = postcard::to_slice(value, rest)
+        .map_err(|_| Error::Io)?
+        .len();
+    let crc = crc32(rest.get(..len).ok_or(Error::Io)?);
+    prefix.copy_from_slice(&(len as u32).to_le_bytes());
+    rest.get_mut(len..len + 4)
+        .ok_or(Error::Io)?
+        .copy_from_slice(&crc.to_le_bytes());
+    Ok(len + RECORD_OVERHEAD)
+}
+
+#[cfg(feature = "std")]
+pub use writer::ReplayWriter;
+
+#[cfg(feature = "std")]
+mod writer {
+    use std::io::Write;
+
+    use super::*;
+
+    /// Writes a replay to any [`Write`]; checks frame size and count.
+    #[derive(Debug)]
+    pub struct ReplayWriter<W: Write> {
+        out: W,
+        header: ReplayHeader,
+        written: u32,
+        buf: std::vec::Vec<u8>,
+    }
+
+    fn io(_: std::io::Error) -> Error {
+        Error::Io
+    }
+
+    impl<W: Write> ReplayWriter<W> {
+        /// Write the magic, version and header for `frame_count` frames of
+        /// `camera.width x camera.height` pixels.
+        pub fn new(mut out: W, camera: &Camera, frame_count: u32) -> Result<Self, Error> {
+            let header = ReplayHeader {
+                camera: CameraRecord::from(camera),
+                frame_count,
+            };
+            header.camera.camera()?;
+            out.write_all(&MAGIC).map_err(io)?;
+            out.write_all(&VERSION.to_le_bytes()).map_err(io)?;
+            let mut buf = vec![0u8; header.frame_record_capacity().max(HEADER_PAYLOAD_MAX)];
+            let n = encode_record(&header, &mut buf)?;
+            out.write_all(&buf[..n]).map_err(io)?;
+            Ok(Self {
+                out,
+                header,
+                written: 0,
+                buf,
+            })
+        }
+
+        /// Append the next frame.
+        pub fn write_frame(
+            &mut self,
+            timestamp: f64,
+            gt_pose: Option<&Se3>,
+            pixels: &[u8],
+        ) -> Result<(), Error> {
+            let expected = self.header.frame_pixels();
+            if pixels.len() != expected as usize {
+                return Err(Error::FrameSize {
+                    frame: self.written,
+                    expected,
+                    found: u32::try_from(pixels.len()).unwrap_or(u32::MAX),
+                });
+            }
+            if self.written >= self.header.frame_count {
+                return Err(Error::FrameOrder {
+                    expected: self.header.frame_count,
+                    found: self.written,
+                });
+            }
+            let frame = Frame {
+                index: self.written,
+                timestamp,
+                gt_pose: gt_pose.map(Se3::to_array7),
+                pixels,
+            };
+            let n = encode_record(&frame, &mut self.buf)?;
+            self.out.write_all(&self.buf[..n]).map_err(io)?;
+            self.written += 1;
+            Ok(())
+        }
+
+        /// Flush; fails with [`Error::Truncated`] if fewer frames than
+        /// announced were written.
+        pub fn finish(mut self) -> Result<W, Error> {
+            if self.written != self.header.frame_count {
+                return Err(Error::Truncated {
+                    record: self.written + 1,
+                });
+            }
+            self.out.flush().map_err(io)?;
+            Ok(self.out)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn camera() -> Camera {
+        let mut c = Camera::pinhole(8, 6, 7.0, 7.5, 3.5, 2.5);
+        c.distortion = Distortion::RadTan {
+            k1: -0.28,
+            k2: 0.07,
+            p1: 1e-4,
+            p2: -2e-5,
+        };
+        c
+    }
+
+    fn pixels(i: u32) -> std::vec::Vec<u8> {
+        (0..48u32).map(|p| (p * 5 + i * 17) as u8).collect()
+    }
+
+    fn replay(frames: u32) -> std::vec::Vec<u8> {
+        let mut w = ReplayWriter::new(std::vec::Vec::new(), &camera(), frames).unwrap();
+        for i in 0..frames {
+            let gt = (i % 2 == 0).then(|| {
+                Se3::new(
+                    So3::exp(&Vec3::new(0.01 * i as f64, 0.0, 0.2)),
+                    Vec3::new(i as f64, -1.0, 0.5),
+                )
+            });
+            w.write_frame(0.05 * i as f64, gt.as_ref(), &pixels(i))
+                .unwrap();
+        }
+        w.finish().unwrap()
+    }
+
+    /// Read all frames; the error if any.
+    fn read_all(data: &[u8]) -> Result<u32, Error> {
+        let mut r = ReplayReader::open(SliceSource::new(data))?;
+        let mut buf = std::vec![0u8; r.header().frame_record_capacity()];
+        let mut n = 0;
+        while let Some(f) = r.next_frame(&mut buf)? {
+            assert_eq!(f.pixels, &pixels(f.index)[..]);
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    #[test]
+    fn round_trip() {
+        let data = replay(5);
+        let mut r = ReplayReader::open(SliceSource::new(&data)).unwrap();
+        assert_eq!(r.camera().unwrap(), camera());
+        assert_eq!(r.header().frame_count, 5);
+        let mut buf = std::vec![0u8; r.header().frame_record_capacity()];
+        for i in 0..5 {
+            let f = r.next_frame(&mut buf).unwrap().unwrap();
+            assert_eq!(f.index, i);
+            assert_eq!(f.timestamp, 0.05 * i as f64);
+            assert_eq!(f.gt_pose.is_some(), i % 2 == 0);
+            if let Some(p) = f.gt_se3() {
+                assert!((p.translation.x - i as f64).abs() < 1e-15);
+            }
+        }
+        assert!(r.next_frame(&mut buf).unwrap().is_none());
+        // the per-frame capacity bound is tight enough to be useful
+        assert!(data.len() < 5 * 48 + 5 * (FRAME_PAYLOAD_OVERHEAD + RECORD_OVERHEAD) + 128);
+    }
+
+    #[test]
+    fn bad_magic_and_version() {
+        let mut data = replay(1);
+        data[0] = b'X';
+        assert_eq!(read_all(&data), Err(Error::BadMagic));
+        let mut data = replay(1);
+        data[8] = 9;
+        assert_eq!(read_all(&data), Err(Error::UnsupportedVersion { found: 9 }));
+    }
+
+    #[test]
+    fn every_truncation_is_a_typed_error() {
+        let data = replay(3);
+        for cut in 0..data.len() {
+            match read_all(&data[..cut]) {
+                Err(Error::Truncated { .. }) => {}
+                other => panic!("cut at {cut}: {other:?}"),
+            }
+        }
+        assert_eq!(read_all(&data), Ok(3));
+    }
+
+    #[test]
+    fn every_bit_flip_is_detected() {
+        let data = replay(2);
+        for i in 0..data.len() {
+            let mut bad = data.clone();
+            bad[i] ^= 0x10;
+            // length fields may turn into truncation or oversize; payload and
+            // CRC flips must be checksum errors; never Ok, never a panic
+            let r = read_all(&bad);
+            assert!(r.is_err(), "flip at {i} went unnoticed");
+            if i >= 14 && matches!(r, Err(Error::Malformed { .. })) {
+                panic!("flip at {i} passed the CRC: {r:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn wrong_frame_size() {
+        // a frame of 47 pixels in an 8x6 replay, with a valid CRC
+        let mut data = replay(0);
+        // patch the frame count to 1 by rewriting the header
+        let header = ReplayHeader {
+            camera: CameraRecord::from(&camera()),
+            frame_count: 1,
+        };
+        data.truncate(10);
+        let mut buf = [0u8; 256];
+        let n = encode_record(&header, &mut buf).unwrap();
+        data.extend_from_slice(&buf[..n]);
+        let px = [7u8; 47];
+        let frame = Frame {
+            index: 0,
+            timestamp: 0.0,
+            gt_pose: None,
+            pixels: &px,
+        };
+        let n = encode_record(&frame, &mut buf).unwrap();
+        data.extend_from_slice(&buf[..n]);
+        assert_eq!(
+            read_all(&data),
+            Err(Error::FrameSize {
+                frame: 0,
+                expected: 48,
+                found: 47
+            })
+        );
+        // the writer refuses it too
+        let mut w = ReplayWriter::new(std::vec::Vec::new(), &camera(), 1).unwrap();
+        assert!(matches!(
+            w.write_frame(0.0, None, &px),
+            Err(Error::FrameSize { .. })
+        ));
+        // a buffer too small for the frame (a firmware built for smaller frames)
+        let data = replay(1);
+        let mut r = ReplayReader::open(SliceSource::new(&data)).unwrap();
+        let mut small = [0u8; 40];
+        assert!(matches!(
+            r.next_frame(&mut small),
+            Err(Error::FrameTooLarge {
+                record: 1,
+                capacity: 40,
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn invalid_camera_rejected() {
+        let mut c = camera();
+        c.fx = f64::NAN;
+        assert_eq!(
+            ReplayWriter::new(std::vec::Vec::new(), &c, 1).unwrap_err(),
+            Error::InvalidCamera
+        );
+    }
+}
