@@ -11,8 +11,8 @@ pub mod error;
 pub mod eval;
 pub mod perturb;
 pub mod plot;
-pub mod synth;
 pub mod rl;
+pub mod synth;
 #[cfg(test)]
 mod testutil;
 mod textfile;
