@@ -4,7 +4,7 @@
 //! | suite | sources (under `../shared/data/trajectories`) | world | camera | crop |
 //! | --- | --- | --- | --- | --- |
 //! | `euroc-motion` | 11 EuRoC, body poses x `T_BS` of cam0 | MH: hall, V: office | EuRoC cam0 752x480 radtan, 20 Hz | 300 frames from the first frame 0.5 m from the start |
-//! | `tum-motion` | fr1 xyz, fr1 rpy, resampled to 30 Hz | office | TUM fr1 640x480 radtan (k3 dropped), 30 Hz | frames 0-299 |
+//! | `tum-motion` | fr1 xyz, fr1 rpy, resampled to 30 Hz | office | TUM fr1 640x480 intrinsics, pinhole, 30 Hz | frames 0-299 |
 //! | `kitti-motion` | KITTI 00-10 | street | 1226x370 fx 707.09 pinhole, 10 Hz | frames 0-199 |
 //!
 //! Seeds are `SUITE_SEED_BASE + k` (EuRoC k = 0..10, TUM 100..101, KITTI
@@ -115,8 +115,12 @@ impl Suite {
                     .collect()
             }
             Suite::TumMotion => {
+                // fr1 intrinsics, ideal pinhole: the published fr1 model needs
+                // k3, and without it the radial polynomial folds back near
+                // the image corners
                 let camera = tum_default_camera(1)
-                    .ok_or_else(|| Error::InvalidArgument("no TUM fr1 camera".into()))?;
+                    .ok_or_else(|| Error::InvalidArgument("no TUM fr1 camera".into()))?
+                    .undistorted();
                 ["fr1_xyz", "fr1_rpy"]
                     .iter()
                     .enumerate()
