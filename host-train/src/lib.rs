@@ -10,6 +10,8 @@ pub mod error;
 pub mod eval;
 pub mod perturb;
 pub mod plot;
+pub mod runner;
+pub mod scene;
 #[cfg(test)]
 mod testutil;
 mod textfile;

@@ -137,25 +137,21 @@ fn bad_input_fails_with_file_and_line() {
 }
 
 #[test]
-fn demo_runs_without_shared_data() {
+fn demo_runs_the_vo_on_the_built_in_scene() {
     let dir = temp("demo");
-    let (ok, stdout, stderr) = rlvo(&[
-        "demo",
-        "--data",
-        dir.join("absent").to_str().unwrap(),
-        "--out-dir",
-        dir.to_str().unwrap(),
-    ]);
+    let (ok, stdout, stderr) =
+        rlvo(&["demo", "--frames", "30", "--out-dir", dir.to_str().unwrap()]);
     assert!(ok, "{stderr}");
     assert!(
-        stdout.contains("generated") && stdout.contains("ATE trans (m)"),
+        stdout.contains("ATE (Sim3)") && stdout.contains("ms/frame"),
         "{stdout}"
     );
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap()).unwrap();
-    // a 400 m loop: KITTI-length drift segments apply
-    assert_eq!(json["drift"]["lengths"][0].as_f64().unwrap(), 100.0);
-    assert!(json["ate"]["rmse"].as_f64().unwrap() > 0.0);
+    assert!(json["ate"]["rmse"].as_f64().unwrap() < 0.2);
+    let stats = std::fs::read_to_string(dir.join("stats.csv")).unwrap();
+    assert_eq!(stats.lines().count(), 31);
+    assert!(stats.contains("Tracking"));
     assert!(image::open(dir.join("trajectory.png")).is_ok());
     let _ = std::fs::remove_dir_all(&dir);
 }

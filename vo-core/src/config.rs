@@ -46,6 +46,9 @@ pub struct Config {
     pub klt_iterations: u8,
     /// KLT mean absolute residual (grey levels) above which a track is dropped.
     pub klt_max_residual: f32,
+    /// Re-align tracks to their anchor patch when it lies within this many
+    /// pixels of the frame-to-frame result (0: pure frame-to-frame KLT).
+    pub klt_anchor_px: f32,
     /// Predict the next pose with constant velocity (else: the last pose).
     pub motion_prior: bool,
     /// Huber threshold of the pose optimisation (pixels).
@@ -85,6 +88,9 @@ pub struct Config {
     /// Depth filter: also require sigma below this fraction of the mean
     /// inverse depth (far points need a relative accuracy too).
     pub seed_max_rel_sigma: f64,
+    /// Depth filter: a seed whose track strays further than this from its
+    /// epipolar line is dropped (pixels).
+    pub seed_epipolar_px: f64,
     /// Frame is a failure when its intensity deviation is below this (blank).
     pub min_image_std: f32,
     /// SVO rule: no keyframe above this many tracked landmarks.
@@ -125,6 +131,7 @@ impl Default for Config {
             klt_top_level: 3,
             klt_iterations: 12,
             klt_max_residual: 18.0,
+            klt_anchor_px: 2.0,
             motion_prior: true,
             huber_px: 1.5,
             outlier_px: 3.0,
@@ -143,6 +150,7 @@ impl Default for Config {
             seed_convergence_ratio: 100.0,
             seed_max_outliers: 3,
             seed_max_rel_sigma: 0.1,
+            seed_epipolar_px: 2.0,
             min_image_std: 3.0,
             svo_max_tracked: 180,
             svo_min_frames: 1,
@@ -179,6 +187,7 @@ impl Config {
             "klt_top_level" => self.klt_top_level = int::<u8>(value)?,
             "klt_iterations" => self.klt_iterations = int::<u8>(value)?,
             "klt_max_residual" => self.klt_max_residual = value as f32,
+            "klt_anchor_px" => self.klt_anchor_px = value as f32,
             "motion_prior" => self.motion_prior = value != 0.0,
             "huber_px" => self.huber_px = value,
             "outlier_px" => self.outlier_px = value,
@@ -197,6 +206,7 @@ impl Config {
             "seed_convergence_ratio" => self.seed_convergence_ratio = value,
             "seed_max_outliers" => self.seed_max_outliers = int::<u16>(value)?,
             "seed_max_rel_sigma" => self.seed_max_rel_sigma = value,
+            "seed_epipolar_px" => self.seed_epipolar_px = value,
             "min_image_std" => self.min_image_std = value as f32,
             "svo_max_tracked" => self.svo_max_tracked = int::<u16>(value)?,
             "svo_min_frames" => self.svo_min_frames = int::<u16>(value)?,
@@ -276,6 +286,7 @@ impl Config {
                 self.seed_px_noise,
                 self.seed_convergence_ratio,
                 self.seed_max_rel_sigma,
+                self.seed_epipolar_px,
                 self.svo_min_disparity_px,
                 self.svo_min_dist_frac,
                 self.svo_min_angle_deg,
@@ -288,6 +299,7 @@ impl Config {
             .iter()
             .all(|v| v.is_finite())
             && self.klt_max_residual.is_finite()
+            && self.klt_anchor_px.is_finite()
             && self.min_image_std.is_finite();
         if ok {
             Ok(())

@@ -15,6 +15,21 @@
 // numeric kernels index several arrays with one loop counter
 #![allow(clippy::needless_range_loop)]
 
+#[cfg(all(feature = "trace", not(test)))]
+extern crate std;
+
+/// Debug tracing to stderr with the `trace` feature (host only); nothing otherwise.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! trace {
+    ($($t:tt)*) => {
+        #[cfg(feature = "trace")]
+        {
+            std::eprintln!($($t)*);
+        }
+    };
+}
+
 pub mod bearing;
 pub mod camera;
 pub mod config;
@@ -30,9 +45,9 @@ pub mod image;
 pub mod linalg;
 pub mod optimize;
 pub mod patch;
-pub mod pyramid;
 pub mod pnp;
 pub mod poly;
+pub mod pyramid;
 pub mod ransac;
 pub mod report;
 pub mod rng;

@@ -118,6 +118,7 @@ impl Feature {
 
     /// Track from `prev` into `cur` (KLT from `pred`), then re-align to the
     /// reference patch; re-anchor when the reference no longer matches.
+    #[allow(clippy::too_many_arguments)]
     fn track(
         &mut self,
         prev: &[Level; LEVELS],
@@ -126,6 +127,7 @@ impl Feature {
         top: usize,
         klt: &KltSettings,
         max_residual: f32,
+        anchor_px: f32,
     ) -> Option<f32> {
         let (p, r) = track_pyramidal(prev, cur, to_f32(&self.px), to_f32(&pred), top, klt)?;
         if r > max_residual {
@@ -134,13 +136,13 @@ impl Feature {
         let mut residual = r;
         let mut pos = p;
         let mut anchored = false;
-        if self.has_patch {
+        if self.has_patch && anchor_px > 0.0 {
             let mut b: Bordered = [0.0; BORDERED * BORDERED];
             dequantise(&self.patch, &mut b);
             let mut q = p;
             if let Some(rr) = crate::patch::align(&b, &cur[0], &mut q, klt) {
                 let d2 = (q.0 - p.0) * (q.0 - p.0) + (q.1 - p.1) * (q.1 - p.1);
-                if rr <= max_residual && d2 < 4.0 {
+                if rr <= max_residual && d2 < anchor_px * anchor_px {
                     pos = q;
                     residual = rr;
                     anchored = true;
@@ -267,6 +269,29 @@ fn median(v: &mut [f64]) -> Option<f64> {
     let mid = v.len() / 2;
     let (_, m, _) = v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
     Some(*m)
+}
+
+/// Pixel distance of `px` from the epipolar line of `seed` in the view
+/// `t_c_w`: the line through the projections of the seed's ray at its
+/// nearest plausible depth and at infinity.
+fn epipolar_distance(cam: &Camera, t_c_w: &Se3, seed: &Seed, px: &Vec2) -> Option<f64> {
+    let t_c_r = *t_c_w * seed.t_w_ref;
+    let dir = t_c_r.rotation.act(&seed.bearing);
+    let far = cam.project(&(dir * 1e4 + t_c_r.translation))?;
+    let near_depth = 1.0 / (seed.mu + 3.0 * libm::sqrt(seed.sigma2)).max(1e-6);
+    let mut near = t_c_r.transform(&(seed.bearing * near_depth));
+    if near.z < 1e-3 {
+        // the near end is behind the camera: walk it forward along the ray
+        let s = (1e-3 - near.z) / dir.z.max(1e-9);
+        near += dir * s;
+    }
+    let near = cam.project(&near).unwrap_or(far);
+    let d = far - near;
+    let len = d.norm();
+    if len < 1e-6 {
+        return Some((px - far).norm());
+    }
+    Some(((px - near).x * d.y - (px - near).y * d.x).abs() / len)
 }
 
 fn to_f32(p: &Vec2) -> (f32, f32) {
@@ -554,9 +579,10 @@ impl<const K: usize> State<K> {
         let klt = self.klt();
         let top = self.cfg.klt_top_level as usize;
         let maxr = self.cfg.klt_max_residual;
+        let anchor = self.cfg.klt_anchor_px;
         self.features.retain_mut(|f| {
             let pred = f.px;
-            f.track(prev, cur, pred, top, &klt, maxr).is_some()
+            f.track(prev, cur, pred, top, &klt, maxr, anchor).is_some()
         });
         self.init_frames += 1;
         if self.features.len() < self.cfg.init_min_features as usize
@@ -671,6 +697,7 @@ impl<const K: usize> State<K> {
         let klt = self.klt();
         let top = self.cfg.klt_top_level as usize;
         let maxr = self.cfg.klt_max_residual;
+        let anchor = self.cfg.klt_anchor_px;
         let cam = self.cam;
         let mut res_sum = 0.0f64;
         let mut res_n = 0usize;
@@ -684,7 +711,7 @@ impl<const K: usize> State<K> {
             if !cam.is_in_image(&pred_px, -20.0) {
                 return false;
             }
-            match f.track(prev, cur, pred_px, top, &klt, maxr) {
+            match f.track(prev, cur, pred_px, top, &klt, maxr, anchor) {
                 Some(r) => {
                     res_sum += r as f64;
                     res_n += 1;
@@ -771,6 +798,7 @@ impl<const K: usize> State<K> {
         let ratio = self.cfg.seed_convergence_ratio;
         let max_out = self.cfg.seed_max_outliers;
         let rel = self.cfg.seed_max_rel_sigma;
+        let epi = self.cfg.seed_epipolar_px;
         let (mut promoted, mut dropped) = (0u16, 0u16);
         self.features.retain_mut(|f| {
             if f.kind != Kind::Seed {
@@ -779,6 +807,12 @@ impl<const K: usize> State<K> {
             let Some(b) = cam.unproject(&f.px) else {
                 return false;
             };
+            // a track that left the seed's epipolar line locked onto another
+            // texture point: its depth would be garbage
+            if epipolar_distance(&cam, &t_c_w, &f.seed, &f.px).is_none_or(|d| d > epi) {
+                dropped += 1;
+                return false;
+            }
             if f.seed.update(&pose, &b, px_angle) == SeedUpdate::Outlier
                 && f.seed.outliers > max_out
             {
@@ -1545,6 +1579,10 @@ mod tests {
         }
         assert!(r.map_stats[9] >= r.map_stats[1]);
         assert!(STATE_BYTES > 0 && vo.state_bytes() > STATE_BYTES);
+        std::eprintln!(
+            "state bytes: {STATE_BYTES} without images; storage for 752x480 {}, max {MAX_STORAGE_BYTES}",
+            storage_bytes(752, 480)
+        );
     }
 
     #[test]

@@ -3,6 +3,7 @@
 pub mod demo;
 pub mod eval;
 pub mod plot;
+pub mod run;
 
 use clap::{Parser, Subcommand};
 
@@ -24,6 +25,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Plot an estimated trajectory against ground truth (top-down PNG).
     Plot(plot::PlotArgs),
+    /// Run the VO over a dataset: TUM trajectory + per-frame stats CSV.
+    Run(run::RunArgs),
 }
 
 /// Run the parsed command line.
@@ -34,6 +37,7 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             eval::run(&a)?;
         }
         Command::Plot(a) => plot::run(&a)?,
+        Command::Run(a) => run::run(&a)?,
     }
     Ok(())
 }

@@ -1,0 +1,210 @@
+//! Running the VO over a sequence of frames: the one loop shared by
+//! `rlvo run`, `rlvo demo` and evaluations. Decision making is a small trait
+//! so heuristics, fixed policies and (later) the agent plug in the same way.
+
+use std::time::Instant;
+
+use vo_core::report::FrameReport;
+use vo_core::{storage_bytes, Camera, Config, Decisions, ImageView, Se3, Stage, Vo};
+
+use crate::error::{Error, Result};
+use crate::trajectory::Trajectory;
+
+/// Who takes the per-frame decisions.
+pub trait DecisionPolicy {
+    /// Decisions for the next frame, given the report of the last one
+    /// (`None` before the first frame).
+    fn decide(&mut self, last: Option<&FrameReport>) -> Decisions;
+    /// Short name for logs.
+    fn name(&self) -> String;
+}
+
+/// The built-in policies of `rlvo run --policy`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BuiltinPolicy {
+    /// The VO's own heuristic (which one: `Config::heuristic`).
+    Heuristic,
+    /// A keyframe at every tracked frame.
+    Always,
+    /// No keyframe after initialisation.
+    Never,
+}
+
+impl DecisionPolicy for BuiltinPolicy {
+    fn decide(&mut self, _last: Option<&FrameReport>) -> Decisions {
+        match self {
+            BuiltinPolicy::Heuristic => Decisions::HEURISTIC,
+            BuiltinPolicy::Always => Decisions {
+                keyframe: Some(true),
+                grid_cell_px: None,
+            },
+            BuiltinPolicy::Never => Decisions {
+                keyframe: Some(false),
+                grid_cell_px: None,
+            },
+        }
+    }
+    fn name(&self) -> String {
+        format!("{self:?}").to_lowercase()
+    }
+}
+
+/// One frame's row of the per-frame statistics.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameRow {
+    /// Frame index in the sequence.
+    pub frame: usize,
+    /// Timestamp (s).
+    pub timestamp: f64,
+    /// Stage after the frame.
+    pub stage: Stage,
+    /// Keyframe inserted.
+    pub keyframe: bool,
+    /// Grid cell size used (px).
+    pub grid_cell_px: u16,
+    /// Features tracked.
+    pub tracked: u16,
+    /// Landmark inliers of the pose optimisation.
+    pub inliers: u16,
+    /// VO processing time (ms, excluding image decoding).
+    pub ms: f64,
+}
+
+/// Result of a run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOutput {
+    /// Poses of the frames that ended in `Tracking`.
+    pub trajectory: Trajectory,
+    /// One row per processed frame.
+    pub rows: Vec<FrameRow>,
+    /// Resets (frames reported `Lost`).
+    pub resets: usize,
+    /// Keyframes inserted.
+    pub keyframes: usize,
+}
+
+impl RunOutput {
+    /// Median VO time per frame (ms).
+    pub fn median_ms(&self) -> f64 {
+        let mut v: Vec<f64> = self.rows.iter().map(|r| r.ms).collect();
+        if v.is_empty() {
+            return 0.0;
+        }
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    }
+
+    /// Whether the run completed (tracking never reset).
+    pub fn completed(&self) -> bool {
+        self.resets == 0 && !self.trajectory.is_empty()
+    }
+
+    /// The per-frame statistics as CSV.
+    pub fn stats_csv(&self) -> String {
+        let mut s =
+            String::from("frame,timestamp,stage,keyframe,grid_cell_px,tracked,inliers,ms\n");
+        for r in &self.rows {
+            s += &format!(
+                "{},{:.6},{:?},{},{},{},{},{:.3}\n",
+                r.frame,
+                r.timestamp,
+                r.stage,
+                r.keyframe as u8,
+                r.grid_cell_px,
+                r.tracked,
+                r.inliers,
+                r.ms
+            );
+        }
+        s
+    }
+}
+
+/// A frame source: `frame(i)` gives the image, timestamp and ground truth.
+pub trait FrameSource {
+    /// The camera.
+    fn camera(&self) -> Camera;
+    /// Number of frames.
+    fn len(&self) -> usize;
+    /// Whether there are no frames.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Frame `i`: greyscale pixels (`width * height`), timestamp, ground truth.
+    fn frame(&self, i: usize) -> Result<(Vec<u8>, f64, Option<Se3>)>;
+}
+
+impl FrameSource for crate::dataset::Sequence {
+    fn camera(&self) -> Camera {
+        *crate::dataset::Sequence::camera(self)
+    }
+    fn len(&self) -> usize {
+        crate::dataset::Sequence::len(self)
+    }
+    fn frame(&self, i: usize) -> Result<(Vec<u8>, f64, Option<Se3>)> {
+        let img = self.image(i)?;
+        let t = self.timestamp(i).unwrap_or(i as f64);
+        Ok((img.data, t, self.ground_truth(i)))
+    }
+}
+
+/// A boxed VO for `camera` with its image storage.
+pub fn new_vo(camera: Camera, config: Config) -> Result<Box<Vo<Vec<u8>>>> {
+    let storage = vec![0u8; storage_bytes(camera.width as usize, camera.height as usize)];
+    Ok(Box::new(Vo::new(camera, config, storage)?))
+}
+
+/// Run the VO over `frames` (at most `max_frames`), with `policy` deciding.
+/// `use_gt` passes the ground truth to the VO (needed by ground-truth init).
+pub fn run_vo(
+    frames: &dyn FrameSource,
+    config: Config,
+    policy: &mut dyn DecisionPolicy,
+    max_frames: Option<usize>,
+    progress: bool,
+) -> Result<RunOutput> {
+    let camera = frames.camera();
+    let mut vo = new_vo(camera, config)?;
+    let n = max_frames.unwrap_or(usize::MAX).min(frames.len());
+    let bar = if progress {
+        indicatif::ProgressBar::new(n as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut out = RunOutput::default();
+    let (mut stamps, mut poses) = (Vec::new(), Vec::new());
+    let mut last: Option<FrameReport> = None;
+    for i in 0..n {
+        let (pixels, t, gt) = frames.frame(i)?;
+        let view = ImageView::new(&pixels, camera.width as usize, camera.height as usize)
+            .map_err(Error::from)?;
+        let dec = match &last {
+            Some(r) if r.is_agent_step() => policy.decide(Some(r)),
+            _ => Decisions::HEURISTIC,
+        };
+        let t0 = Instant::now();
+        let r = vo.process(view, t, dec, gt.as_ref())?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        out.rows.push(FrameRow {
+            frame: i,
+            timestamp: t,
+            stage: r.stage,
+            keyframe: r.keyframe_inserted,
+            grid_cell_px: r.grid_cell_px,
+            tracked: r.tracked,
+            inliers: r.inliers,
+            ms,
+        });
+        out.resets += (r.stage == Stage::Lost) as usize;
+        out.keyframes += r.keyframe_inserted as usize;
+        if r.stage == Stage::Tracking && stamps.last().is_none_or(|&l| t > l) {
+            stamps.push(t);
+            poses.push(r.pose);
+        }
+        last = Some(r.clone());
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    out.trajectory = Trajectory::new(stamps, poses)?;
+    Ok(out)
+}
