@@ -12,6 +12,8 @@ pub mod eval;
 pub mod perturb;
 pub mod plot;
 pub mod rl;
+pub mod runner;
+pub mod scene;
 pub mod synth;
 #[cfg(test)]
 mod testutil;

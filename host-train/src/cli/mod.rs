@@ -3,6 +3,7 @@
 pub mod demo;
 pub mod eval;
 pub mod plot;
+pub mod run;
 pub mod synth;
 
 use clap::{Parser, Subcommand};
@@ -46,6 +47,8 @@ pub enum Command {
     /// Rollout throughput (env-steps/s) of a VO config with its breakdown.
     #[cfg(feature = "train")]
     RlBench(rl_eval::RlBenchArgs),
+    /// Run the VO over a dataset: TUM trajectory + per-frame stats CSV.
+    Run(run::RunArgs),
 }
 
 /// Run the parsed command line.
@@ -65,6 +68,7 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::RlEval(args) => rl_eval::run_eval(args)?,
         #[cfg(feature = "train")]
         Command::RlBench(args) => rl_eval::run_bench(args)?,
+        Command::Run(a) => run::run(&a)?,
     }
     Ok(())
 }
