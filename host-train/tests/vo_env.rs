@@ -1,0 +1,59 @@
+//! The VO environment on the real KITTI 07 slice: ground-truth
+//! initialisation reaches valid (tracking) steps, rewards and privileged
+//! inputs are filled, episodes end at the clip end, and agent decisions
+//! reach the VO.
+use std::path::Path;
+use std::sync::Arc;
+
+use host_train::dataset::Sequence;
+use host_train::rl::env::{Action, Env};
+use host_train::rl::vo_env::{Frames, VoEnv, VoEnvConfig};
+
+#[test]
+fn vo_env_tracks_rewards_and_ends_on_kitti() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/kitti/sequences/07");
+    if !root.exists() {
+        eprintln!("skipping: ../shared/data not found");
+        return;
+    }
+    let seq = Sequence::open(&root, None).unwrap();
+    let frames = Frames::from_sequence(&seq, 0..30, false).unwrap();
+    let pool = Arc::new(vec![frames]);
+    let config = VoEnvConfig {
+        clip_frames: 30,
+        ..VoEnvConfig::default()
+    };
+    let mut env = VoEnv::new(pool, config, vo_core::Config::default(), 1);
+    let first = env.reset();
+    assert!(!first.valid, "the first frame is initialising");
+    let (mut valid, mut steps, mut rewarded, mut kf) = (0, 0, 0, 0);
+    loop {
+        // Always ask for a keyframe: at valid steps the VO must insert one.
+        let s = env.step(Action {
+            keyframe: 1,
+            grid: 4,
+        });
+        steps += 1;
+        assert!(s.reward.is_finite());
+        if s.observation.valid {
+            valid += 1;
+            assert!(!s.observation.keypoints.is_empty());
+            assert!(s.observation.privileged[1..4].iter().any(|v| *v != 0.0) || s.done);
+        }
+        if s.info.e_tran.is_some() {
+            rewarded += 1;
+        }
+        kf += usize::from(s.info.keyframe_inserted);
+        if s.done {
+            break;
+        }
+    }
+    eprintln!("steps {steps} valid {valid} rewarded {rewarded} keyframes {kf}");
+    assert!(steps <= 29);
+    assert!(valid >= 10, "VO should track most of the clip: {valid}");
+    assert!(rewarded >= 5);
+    assert!(
+        kf >= valid / 2,
+        "keyframe requests must reach the VO: {kf} of {valid}"
+    );
+}
