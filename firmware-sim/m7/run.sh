@@ -1,11 +1,15 @@
 #!/usr/bin/env bash
 # Build the Cortex-M7 firmware image and run it on QEMU (mps2-an500).
 #
-#   bash firmware-sim/m7/run.sh                    build, report size, run on the CI replay
+#   bash firmware-sim/m7/run.sh                    build, then the CI check (below)
 #   bash firmware-sim/m7/run.sh REPLAY BLOB [OUT]  run on a replay + agent blob; OUT gets
 #                                                  the firmware's telemetry (postcard frames)
 #   bash firmware-sim/m7/run.sh --build-only       build and report size only
-#   bash firmware-sim/m7/run.sh --ci               as without arguments (what .ci/run calls)
+#   bash firmware-sim/m7/run.sh --ci               the CI check: a short replay (the
+#       synthetic wall replay, 24 frames at 320x240, which the VO initialises on and
+#       tracks, so the agent decides) and a policy blob (models/policy.blob if shipped,
+#       else a seeded random policy) run on the host loop (`rlvo firmware`) and on
+#       QEMU; the two telemetry streams must be byte-identical.
 #
 # Route B (Debian rustc-web, see docs/firmware.md) is used when the caller
 # exports RLVO_BUILD_STD / RLVO_EMBEDDED_TARGET_DIR (as .ci/run does).
@@ -46,6 +50,29 @@ fi
 
 QEMU=(qemu-system-arm -cpu cortex-m7 -machine mps2-an500 -nographic
     -semihosting-config enable=on,target=native -kernel "$ELF")
-# exit code 0/1 comes from the firmware's semihosting exit; timeout guards hangs
 cd "$ROOT"
-timeout 300 "${QEMU[@]}"
+if [ $# -ge 2 ]; then
+    # exit code 0/1 comes from the firmware's semihosting exit; timeout guards hangs
+    exec timeout 600 "${QEMU[@]}" -append "$*"
+fi
+
+# --- the CI check -------------------------------------------------------------
+# host tools run without RUSTC from route B (they are host builds)
+HOST_ENV=(env -u RUSTC -u RUSTC_BOOTSTRAP -u LD_LIBRARY_PATH -u RUSTFLAGS)
+RLVO=("${HOST_ENV[@]}" cargo run -q -p host-train --bin rlvo --)
+CI_DIR=target/m7/ci
+mkdir -p "$CI_DIR"
+# (KITTI 07 squeezed to 320x240 does not initialise within 30 frames with the
+# default VO config, so it would not exercise tracking or the agent)
+INPUT=(--synthetic 24)
+POLICY=(--random-policy 11)
+if [ -f models/policy.blob ]; then
+    POLICY=(--blob models/policy.blob)
+fi
+"${RLVO[@]}" firmware "${INPUT[@]}" "${POLICY[@]}" --save-inputs "$CI_DIR" \
+    --telemetry "$CI_DIR/host.telemetry" | tail -4
+echo "--- QEMU Cortex-M7 ---"
+rm -f "$CI_DIR/m7.telemetry"
+timeout 600 "${QEMU[@]}" -append "$CI_DIR/seq.replay $CI_DIR/policy.blob $CI_DIR/m7.telemetry"
+cmp "$CI_DIR/host.telemetry" "$CI_DIR/m7.telemetry"
+echo "host loop and QEMU firmware telemetry are byte-identical ($(wc -c <"$CI_DIR/m7.telemetry") bytes)"

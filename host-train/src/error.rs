@@ -168,6 +168,15 @@ pub enum Error {
         #[source]
         source: serde_json::Error,
     },
+    /// A replay file (`firmware_sim::replay`) could not be written or read.
+    #[error("{}: replay: {source}", path.display())]
+    Replay {
+        /// The replay file.
+        path: PathBuf,
+        /// The firmware-sim error.
+        #[source]
+        source: firmware_sim::Error,
+    },
     /// Drawing or encoding a plot failed.
     #[error("{}: plot: {msg}", path.display())]
     Plot {

@@ -2,7 +2,9 @@
 
 pub mod demo;
 pub mod eval;
+pub mod firmware;
 pub mod plot;
+pub mod record;
 
 use clap::{Parser, Subcommand};
 
@@ -24,6 +26,10 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Plot an estimated trajectory against ground truth (top-down PNG).
     Plot(plot::PlotArgs),
+    /// Run the onboard firmware loop on the host over a replay (per-frame report).
+    Firmware(firmware::FirmwareArgs),
+    /// Record a dataset sequence into a compact replay file for the firmware.
+    Record(record::RecordArgs),
 }
 
 /// Run the parsed command line.
@@ -34,6 +40,8 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             eval::run(&a)?;
         }
         Command::Plot(a) => plot::run(&a)?,
+        Command::Firmware(a) => firmware::run(&a)?,
+        Command::Record(a) => record::run(&a)?,
     }
     Ok(())
 }

@@ -1,0 +1,105 @@
+//! `rlvo firmware`: run the onboard loop (`firmware_sim`) on the host over a
+//! replay, with the per-frame report (VO / agent time, stage, decision),
+//! totals and static memory, as the Cortex-M7 image prints them.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use firmware_sim::firmware::{write_frame_line, write_totals_line};
+use firmware_sim::host::{random_policy_blob, run_host, synthetic_wall_replay};
+use vo_core::Config;
+
+use crate::error::{Error, Result};
+
+/// Arguments of `rlvo firmware`.
+#[derive(Args, Debug)]
+pub struct FirmwareArgs {
+    /// Replay file (from `rlvo record`).
+    #[arg(long, conflicts_with = "synthetic")]
+    pub replay: Option<PathBuf>,
+    /// Use the built-in synthetic wall replay of N frames at 320x240 instead.
+    #[arg(long, value_name = "N")]
+    pub synthetic: Option<u32>,
+    /// Agent weight blob (f32).
+    #[arg(long, conflicts_with = "random_policy")]
+    pub blob: Option<PathBuf>,
+    /// Use an untrained, randomly initialised policy with this seed instead.
+    #[arg(long, value_name = "SEED")]
+    pub random_policy: Option<u64>,
+    /// Write the telemetry stream (COBS-framed postcard) here.
+    #[arg(long)]
+    pub telemetry: Option<PathBuf>,
+    /// Write the replay and blob used to DIR/seq.replay and DIR/policy.blob
+    /// (to run the same inputs on the QEMU firmware).
+    #[arg(long, value_name = "DIR")]
+    pub save_inputs: Option<PathBuf>,
+}
+
+fn write(path: &PathBuf, bytes: &[u8]) -> Result<()> {
+    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+}
+
+fn replay_error(path: impl Into<PathBuf>) -> impl FnOnce(firmware_sim::Error) -> Error {
+    let path = path.into();
+    move |source| Error::Replay { path, source }
+}
+
+/// Run the host loop and print its report.
+pub fn run(args: &FirmwareArgs) -> Result<()> {
+    let replay = match (&args.replay, args.synthetic) {
+        (Some(p), _) => std::fs::read(p).map_err(|e| Error::io(p, e))?,
+        (None, Some(n)) => synthetic_wall_replay(320, 240, n).map_err(replay_error("synthetic"))?,
+        (None, None) => {
+            return Err(Error::InvalidArgument(
+                "give --replay FILE or --synthetic N".into(),
+            ))
+        }
+    };
+    let blob = match (&args.blob, args.random_policy) {
+        (Some(p), _) => std::fs::read(p).map_err(|e| Error::io(p, e))?,
+        (None, Some(seed)) => random_policy_blob(seed).map_err(replay_error("random policy"))?,
+        (None, None) => {
+            return Err(Error::InvalidArgument(
+                "give --blob FILE or --random-policy SEED".into(),
+            ))
+        }
+    };
+    if let Some(dir) = &args.save_inputs {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        write(&dir.join("seq.replay"), &replay)?;
+        write(&dir.join("policy.blob"), &blob)?;
+    }
+    let source = args.replay.clone().unwrap_or_else(|| "synthetic".into());
+    let run = run_host(&replay, &blob, Config::default()).map_err(replay_error(source))?;
+    let cam = run.header.camera;
+    println!(
+        "replay: {}x{}, {} frames; blob {} bytes",
+        cam.width,
+        cam.height,
+        run.header.frame_count,
+        blob.len()
+    );
+    // times in nanoseconds: 1000 ticks a microsecond
+    let mut line = String::new();
+    for f in &run.frames {
+        line.clear();
+        let _ = write_frame_line(&mut line, f, 1000);
+        println!("{line}");
+    }
+    line.clear();
+    let _ = write_totals_line(&mut line, &run.totals, 1000);
+    println!("{line}");
+    let m = run.memory;
+    println!(
+        "memory: state {} B, VO storage {} B, model {} B, frame buffer {} B; total {} B",
+        m.state,
+        m.storage,
+        m.model,
+        m.frame_buf,
+        m.total()
+    );
+    if let Some(p) = &args.telemetry {
+        write(p, &run.telemetry)?;
+    }
+    Ok(())
+}
