@@ -2,7 +2,9 @@
 
 pub mod demo;
 pub mod eval;
+pub mod firmware;
 pub mod plot;
+pub mod record;
 pub mod run;
 pub mod synth;
 
@@ -49,6 +51,10 @@ pub enum Command {
     RlBench(rl_eval::RlBenchArgs),
     /// Run the VO over a dataset: TUM trajectory + per-frame stats CSV.
     Run(run::RunArgs),
+    /// Run the onboard firmware loop on the host over a replay (per-frame report).
+    Firmware(firmware::FirmwareArgs),
+    /// Record a dataset sequence into a compact replay file for the firmware.
+    Record(record::RecordArgs),
 }
 
 /// Run the parsed command line.
@@ -69,6 +75,8 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         #[cfg(feature = "train")]
         Command::RlBench(args) => rl_eval::run_bench(args)?,
         Command::Run(a) => run::run(&a)?,
+        Command::Firmware(a) => firmware::run(&a)?,
+        Command::Record(a) => record::run(&a)?,
     }
     Ok(())
 }
