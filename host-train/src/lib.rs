@@ -1,19 +1,22 @@
 //! `host-train`: everything of rlvo that runs on a host with std.
 //!
 //! Datasets and trajectory files ([`dataset`], [`trajectory`]), evaluation
-//! ([`eval`]), synthetic worlds and sequences ([`synth`]), reinforcement
-//! learning of the agent ([`rl`]), and the `rlvo` CLI's commands ([`cli`]).
+//! ([`eval`]), synthetic worlds and sequences ([`synth`]), the VO runner
+//! ([`runner`]) and its many-sequence scoreboard ([`suite_eval`]), the
+//! heuristic grid search ([`grid_search`]), reinforcement learning of the
+//! agent ([`rl`]), and the `rlvo` CLI's commands ([`cli`]).
 #![forbid(unsafe_code)]
 
 pub mod cli;
 pub mod dataset;
 pub mod error;
 pub mod eval;
+pub mod grid_search;
 pub mod perturb;
 pub mod plot;
 pub mod rl;
 pub mod runner;
-pub mod scene;
+pub mod suite_eval;
 pub mod synth;
 #[cfg(test)]
 mod testutil;

@@ -148,6 +148,74 @@ impl FrameSource for crate::dataset::Sequence {
     }
 }
 
+/// Renders each frame on demand (a fresh buffer per call: the render costs
+/// far more than the allocation).
+impl FrameSource for crate::synth::SynthSequence {
+    fn camera(&self) -> Camera {
+        *crate::synth::SynthSequence::camera(self)
+    }
+    fn len(&self) -> usize {
+        crate::synth::SynthSequence::len(self)
+    }
+    fn frame(&self, i: usize) -> Result<(Vec<u8>, f64, Option<Se3>)> {
+        let mut buf = crate::synth::FrameBuffer::default();
+        self.render(i, &mut buf)?;
+        Ok((buf.image().to_vec(), buf.timestamp(), Some(buf.pose())))
+    }
+}
+
+/// Frames rendered once and kept in memory, for runs that replay the same
+/// frames many times (grid searches, policy comparisons).
+#[derive(Clone, Debug)]
+pub struct RenderedFrames {
+    camera: Camera,
+    frames: Vec<(Vec<u8>, f64, Se3)>,
+}
+
+impl RenderedFrames {
+    /// Render the first `max_frames` frames of `source` (all when `None`).
+    pub fn new(source: &dyn FrameSource, max_frames: Option<usize>) -> Result<Self> {
+        let n = max_frames.unwrap_or(usize::MAX).min(source.len());
+        let frames = (0..n)
+            .map(|i| {
+                let (img, t, gt) = source.frame(i)?;
+                let gt = gt.ok_or_else(|| {
+                    Error::InvalidArgument(format!("frame {i} has no ground truth"))
+                })?;
+                Ok((img, t, gt))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self {
+            camera: source.camera(),
+            frames,
+        })
+    }
+
+    /// The ground-truth trajectory of the kept frames.
+    pub fn ground_truth(&self) -> Result<Trajectory> {
+        Trajectory::new(
+            self.frames.iter().map(|f| f.1).collect(),
+            self.frames.iter().map(|f| f.2).collect(),
+        )
+    }
+}
+
+impl FrameSource for RenderedFrames {
+    fn camera(&self) -> Camera {
+        self.camera
+    }
+    fn len(&self) -> usize {
+        self.frames.len()
+    }
+    fn frame(&self, i: usize) -> Result<(Vec<u8>, f64, Option<Se3>)> {
+        let (img, t, gt) = self.frames.get(i).ok_or(Error::FrameOutOfRange {
+            index: i,
+            len: self.frames.len(),
+        })?;
+        Ok((img.clone(), *t, Some(*gt)))
+    }
+}
+
 /// A boxed VO for `camera` with its image storage.
 pub fn new_vo(camera: Camera, config: Config) -> Result<Box<Vo<Vec<u8>>>> {
     let storage = vec![0u8; storage_bytes(camera.width as usize, camera.height as usize)];

@@ -1,4 +1,5 @@
-//! End-to-end tests of `rlvo eval`, `rlvo plot` and `rlvo demo` (the binary).
+//! End-to-end tests of `rlvo eval`, `rlvo plot`, `rlvo demo`, `rlvo run --suite`
+//! and `rlvo grid-search` (the binary).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -153,5 +154,116 @@ fn demo_runs_the_vo_on_the_built_in_scene() {
     assert_eq!(stats.lines().count(), 31);
     assert!(stats.contains("Tracking"));
     assert!(image::open(dir.join("trajectory.png")).is_ok());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn shared_data() -> Option<PathBuf> {
+    ["../shared/data", "../../shared/data"]
+        .iter()
+        .map(PathBuf::from)
+        .find(|d| d.join("trajectories").is_dir())
+        .or_else(|| {
+            eprintln!("skipping: ../shared/data not found");
+            None
+        })
+}
+
+#[test]
+fn run_suite_tables_every_sequence_for_each_policy() {
+    let Some(data) = shared_data() else { return };
+    let dir = temp("suite");
+    let (ok, stdout, stderr) = rlvo(&[
+        "run",
+        "--suite",
+        "tum-motion",
+        "--data",
+        data.to_str().unwrap(),
+        "--policy",
+        "heuristic-svo,never",
+        "--max-frames",
+        "30",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("| tum-fr1_xyz |"), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("suite.json")).unwrap()).unwrap();
+    let policies = json["policies"].as_array().unwrap();
+    assert_eq!(policies.len(), 2);
+    for p in policies {
+        let seqs = p["sequences"].as_array().unwrap();
+        assert_eq!(seqs.len(), 2);
+        let completed = seqs.iter().filter(|s| s["completed"] == true).count();
+        assert_eq!(
+            p["summary"]["completed"].as_u64().unwrap() as usize,
+            completed
+        );
+        for s in seqs {
+            assert_eq!(s["frames"], 30);
+            let name = s["sequence"].as_str().unwrap();
+            let policy = p["policy"].as_str().unwrap();
+            let tum = Trajectory::read_tum(dir.join(policy).join(format!("{name}.tum"))).unwrap();
+            assert_eq!(tum.len() as u64, s["tracked"].as_u64().unwrap());
+            let stats = std::fs::read_to_string(dir.join(policy).join(format!("{name}.stats.csv")))
+                .unwrap();
+            assert_eq!(stats.lines().count(), 31);
+        }
+    }
+    // `never` inserts no keyframe after initialisation
+    let never = &policies[1]["summary"]["keyframes"];
+    let svo = &policies[0]["summary"]["keyframes"];
+    assert!(never.as_u64() <= svo.as_u64(), "{never} vs {svo}");
+    let md = std::fs::read_to_string(dir.join("suite.md")).unwrap();
+    assert!(md.contains("| policy |") && md.contains("## never"), "{md}");
+    let (ok, _, stderr) = rlvo(&["run", "--suite", "nope", "--out", dir.to_str().unwrap()]);
+    assert!(!ok && stderr.contains("unknown suite"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn grid_search_writes_a_best_config_that_run_reads_back() {
+    let dir = temp("grid");
+    let (ok, stdout, stderr) = rlvo(&[
+        "grid-search",
+        "--worlds",
+        "office",
+        "--seeds",
+        "3",
+        "--frames",
+        "30",
+        "--param",
+        "svo_min_tracked=60,120",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("| rank |"), "{stdout}");
+    let grid: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("grid.json")).unwrap()).unwrap();
+    // the base (svo_min_tracked 90) and the two grid values
+    assert_eq!(grid["ranked"].as_array().unwrap().len(), 3);
+    let toml = std::fs::read_to_string(dir.join("best.toml")).unwrap();
+    assert!(toml.contains("[config]"), "{toml}");
+    let (ok, stdout, stderr) = rlvo(&[
+        "demo",
+        "--frames",
+        "12",
+        "--config",
+        dir.join("best.toml").to_str().unwrap(),
+        "--out-dir",
+        dir.join("demo").to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("demo:"), "{stdout}");
+    // validation and suite seeds are not training seeds
+    let (ok, _, stderr) = rlvo(&[
+        "grid-search",
+        "--seeds",
+        "1000000",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!ok && stderr.contains("training range"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }

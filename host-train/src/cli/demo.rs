@@ -1,9 +1,11 @@
 //! `rlvo demo`: the default job, with nothing to download.
 //!
-//! Renders a short built-in synthetic sequence ([`crate::scene`]: a textured
-//! room flown along a smooth path, EuRoC-sized frames), runs the VO with its
-//! SVO heuristic and ground-truth initialisation, prints ATE, completion,
-//! keyframes and ms/frame, and writes the trajectory, stats and a plot.
+//! Renders a short built-in synthetic sequence with [`crate::synth`] (an
+//! office or hall world flown along random motion from a fixed procedural
+//! validation seed, never a training one; EuRoC-sized pinhole frames), runs
+//! the VO with its SVO heuristic and ground-truth initialisation, prints ATE,
+//! completion, keyframes and ms/frame, and writes the trajectory, stats and
+//! a plot.
 
 use std::path::PathBuf;
 
@@ -12,9 +14,29 @@ use clap::Args;
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
 use crate::plot::plot_pair;
-use crate::runner::{run_vo, BuiltinPolicy, FrameSource};
-use crate::scene::RoomSequence;
-use crate::trajectory::Trajectory;
+use crate::runner::{run_vo, BuiltinPolicy};
+use crate::synth::{SynthSequence, SynthSpec, WorldFamily, TRAIN_SEED_END};
+use vo_core::Camera;
+
+/// Seed of the demo's world and motion: procedural validation range
+/// `[TRAIN_SEED_END, SUITE_SEED_BASE)`, so the demo never shows a training
+/// sequence nor an evaluation-suite one.
+pub const DEMO_SEED: u64 = TRAIN_SEED_END + 17;
+const _: () = assert!(DEMO_SEED < crate::synth::suites::SUITE_SEED_BASE);
+
+/// The demo camera: EuRoC cam0's size and focal length, ideal pinhole.
+pub fn demo_camera() -> Camera {
+    Camera::pinhole(752, 480, 458.654, 457.296, 367.215, 248.375)
+}
+
+/// The demo world families.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DemoWorld {
+    /// Office room (TUM fr1 / EuRoC Vicon room like).
+    Office,
+    /// Machine hall (EuRoC MH like).
+    Hall,
+}
 
 /// Arguments of `rlvo demo`.
 #[derive(Args, Debug, Clone)]
@@ -28,28 +50,48 @@ pub struct DemoArgs {
     /// Decision policy: heuristic-svo, heuristic-dso, always, never.
     #[arg(long, default_value = "heuristic-svo")]
     pub policy: String,
+    /// World family.
+    #[arg(long, value_enum, default_value = "office")]
+    pub world: DemoWorld,
+    /// TOML file of configuration overrides (as `rlvo grid-search` writes).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Override configuration values, e.g. `--set min_tracked=50`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub set: Vec<String>,
 }
 
+/// The demo's sequence.
+pub fn demo_sequence(world: DemoWorld, frames: usize) -> Result<SynthSequence> {
+    let family = match world {
+        DemoWorld::Office => WorldFamily::Office,
+        DemoWorld::Hall => WorldFamily::Hall,
+    };
+    SynthSequence::new(
+        SynthSpec::new(family, DEMO_SEED)
+            .with_frames(frames)
+            .with_camera(demo_camera()),
+    )
+}
+
 /// Run the demo.
 pub fn run(args: &DemoArgs) -> Result<()> {
-    let seq = RoomSequence {
-        frames: args.frames.max(10),
-        ..RoomSequence::default()
-    };
+    let seq = demo_sequence(args.world, args.frames.max(10))?;
+    let set = super::run::overrides(args.config.as_deref(), &args.set)?;
     let (cfg, mut policy): (_, BuiltinPolicy) =
-        super::run::config_and_policy(&args.policy, "gt", &args.set)?;
+        super::run::config_and_policy(&args.policy, "gt", &set)?;
+    let gt = seq.ground_truth()?;
     println!(
-        "demo: built-in synthetic room, {} frames of {}x{} at {} Hz, policy {}",
-        seq.frames, seq.camera.width, seq.camera.height, seq.rate, args.policy
+        "demo: synthetic {:?} world (validation seed {DEMO_SEED}), {} frames of {}x{} at {} Hz, {:.2} m path, policy {}",
+        args.world,
+        seq.len(),
+        seq.camera().width,
+        seq.camera().height,
+        seq.spec().fps,
+        gt.path_length(),
+        args.policy
     );
     let out = run_vo(&seq, cfg, &mut policy, None, true)?;
-    let gt = Trajectory::new(
-        (0..seq.len()).map(|i| i as f64 / seq.rate).collect(),
-        (0..seq.len()).map(|i| seq.pose(i)).collect(),
-    )?;
     std::fs::create_dir_all(&args.out_dir).map_err(|e| Error::io(&args.out_dir, e))?;
     let est_path = args.out_dir.join("estimate.tum");
     out.trajectory.write_tum(&est_path)?;

@@ -2,6 +2,7 @@
 
 pub mod demo;
 pub mod eval;
+pub mod grid_search;
 pub mod plot;
 pub mod run;
 pub mod synth;
@@ -47,8 +48,12 @@ pub enum Command {
     /// Rollout throughput (env-steps/s) of a VO config with its breakdown.
     #[cfg(feature = "train")]
     RlBench(rl_eval::RlBenchArgs),
-    /// Run the VO over a dataset: TUM trajectory + per-frame stats CSV.
+    /// Run the VO over a dataset (TUM trajectory + per-frame stats CSV) or
+    /// over a synthetic evaluation suite (`--suite`: results table).
     Run(run::RunArgs),
+    /// Grid search of the VO heuristic's thresholds on procedural training
+    /// sequences; writes the best configuration (TOML + JSON).
+    GridSearch(grid_search::GridSearchArgs),
 }
 
 /// Run the parsed command line.
@@ -69,6 +74,7 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         #[cfg(feature = "train")]
         Command::RlBench(args) => rl_eval::run_bench(args)?,
         Command::Run(a) => run::run(&a)?,
+        Command::GridSearch(a) => grid_search::run(&a)?,
     }
     Ok(())
 }

@@ -1,28 +1,49 @@
 //! `rlvo run`: the VO over a dataset, writing a TUM trajectory and per-frame
-//! statistics, and evaluating against the ground truth when there is one.
+//! statistics, and evaluating against the ground truth when there is one;
+//! or (`--suite`) over every sequence of a synthetic evaluation suite,
+//! rendered in memory, with a results table per policy.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
+use serde::Serialize;
 use vo_core::{Config, InitMode, KeyframeHeuristic};
 
 use crate::dataset::{Format, Sequence};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
 use crate::runner::{run_vo, BuiltinPolicy, DecisionPolicy};
+use crate::suite_eval::{markdown_table, run_all, Item, SequenceResult, Summary};
+use crate::synth::suites::Suite;
+use crate::synth::SynthSequence;
 
 /// Arguments of `rlvo run`.
 #[derive(Args, Debug, Clone)]
 pub struct RunArgs {
     /// Dataset directory (EuRoC, TUM, KITTI or TartanAir layout).
-    #[arg(long)]
-    pub dataset: PathBuf,
+    #[arg(long, required_unless_present = "suite", conflicts_with = "suite")]
+    pub dataset: Option<PathBuf>,
     /// Dataset layout (detected when omitted).
     #[arg(long)]
     pub format: Option<Format>,
-    /// Decision policy: heuristic-svo, heuristic-dso, always, never.
+    /// A synthetic evaluation suite instead of a dataset: euroc-motion,
+    /// tum-motion, kitti-motion (rendered in memory; `--out` is a directory).
+    #[arg(long)]
+    pub suite: Option<String>,
+    /// Shared data root the suites read their trajectories from.
+    #[arg(long, default_value = "../shared/data")]
+    pub data: PathBuf,
+    /// Threads for the sequences of a suite (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Decision policy: heuristic-svo, heuristic-dso, always, never (with
+    /// `--suite`, a comma-separated list compares them).
     #[arg(long, default_value = "heuristic-svo")]
     pub policy: String,
+    /// TOML file of configuration overrides (`name = value`, top level or
+    /// under `[config]`, as `rlvo grid-search` writes); `--set` wins.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Initialisation: gt (ground-truth relative pose) or own (two-view).
     #[arg(long, default_value = "gt")]
     pub init: String,
@@ -32,9 +53,51 @@ pub struct RunArgs {
     /// Process at most this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
-    /// Output TUM trajectory (stats go beside it as `<out>.stats.csv`).
+    /// Output TUM trajectory (stats go beside it as `<out>.stats.csv`); with
+    /// `--suite`, the output directory.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// `name=value` overrides from a TOML file: numbers at the top level or in
+/// a `[config]` table (other tables and non-numbers are errors).
+pub fn read_overrides(path: &Path) -> Result<Vec<String>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let doc: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        Error::InvalidArgument(format!("{}: {}", path.display(), e.message()))
+    })?;
+    let table = match doc.get("config") {
+        Some(toml::Value::Table(t)) => t.clone(),
+        Some(_) => {
+            return Err(Error::InvalidArgument(format!(
+                "{}: `config` must be a table",
+                path.display()
+            )))
+        }
+        None => doc,
+    };
+    table
+        .iter()
+        .map(|(k, v)| match v {
+            toml::Value::Float(x) => Ok(format!("{k}={x}")),
+            toml::Value::Integer(x) => Ok(format!("{k}={x}")),
+            toml::Value::Boolean(b) => Ok(format!("{k}={}", *b as u8)),
+            _ => Err(Error::InvalidArgument(format!(
+                "{}: `{k}` must be a number",
+                path.display()
+            ))),
+        })
+        .collect()
+}
+
+/// `--config FILE` overrides followed by the `--set` ones.
+pub fn overrides(config: Option<&Path>, set: &[String]) -> Result<Vec<String>> {
+    let mut all = match config {
+        Some(p) => read_overrides(p)?,
+        None => Vec::new(),
+    };
+    all.extend_from_slice(set);
+    Ok(all)
 }
 
 /// The configuration and policy a `--policy` / `--init` / `--set` choice means.
@@ -84,8 +147,12 @@ pub fn config_and_policy(
 
 /// Run `rlvo run`.
 pub fn run(args: &RunArgs) -> Result<()> {
-    let (cfg, mut policy) = config_and_policy(&args.policy, &args.init, &args.set)?;
-    let seq = Sequence::open(&args.dataset, args.format)?;
+    let set = overrides(args.config.as_deref(), &args.set)?;
+    let (Some(dataset), None) = (&args.dataset, &args.suite) else {
+        return run_suite(args, &set);
+    };
+    let (cfg, mut policy) = config_and_policy(&args.policy, &args.init, &set)?;
+    let seq = Sequence::open(dataset, args.format)?;
     println!(
         "run: {} ({:?}, {} frames, {}x{}), policy {}",
         seq.name(),
@@ -118,4 +185,173 @@ pub fn run(args: &RunArgs) -> Result<()> {
         println!("{}", report.table());
     }
     Ok(())
+}
+
+/// One policy's results over a suite.
+#[derive(Serialize)]
+struct PolicyResults {
+    policy: String,
+    summary: Summary,
+    sequences: Vec<SequenceResult>,
+}
+
+/// The JSON of `rlvo run --suite`.
+#[derive(Serialize)]
+struct SuiteReport<'a> {
+    suite: &'a str,
+    init: &'a str,
+    overrides: &'a [String],
+    max_frames: Option<usize>,
+    jobs: usize,
+    policies: Vec<PolicyResults>,
+}
+
+/// Write `text` to `path`.
+pub(crate) fn write(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).map_err(|e| Error::io(path, e))
+}
+
+/// Write `value` as pretty JSON to `path`.
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let json = serde_json::to_string_pretty(value).map_err(|source| Error::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    write(path, &json)
+}
+
+/// `rlvo run --suite NAME`: every sequence of the suite, for each policy.
+fn run_suite(args: &RunArgs, set: &[String]) -> Result<()> {
+    let name = args
+        .suite
+        .as_deref()
+        .ok_or_else(|| Error::InvalidArgument("give --dataset or --suite".into()))?;
+    let suite = Suite::from_name(name)?;
+    let policies: Vec<&str> = args.policy.split(',').map(str::trim).collect();
+    // check every choice before rendering anything
+    let choices = policies
+        .iter()
+        .map(|p| config_and_policy(p, &args.init, set))
+        .collect::<Result<Vec<_>>>()?;
+    let items = suite
+        .specs(&args.data)?
+        .into_iter()
+        .map(|(name, spec)| {
+            let source = SynthSequence::new(spec)?;
+            Ok(Item {
+                name,
+                ground_truth: source.ground_truth()?,
+                source,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let jobs = args.jobs.unwrap_or_else(rayon::current_num_threads).max(1);
+    let gt_dir = args.out.join("ground_truth");
+    std::fs::create_dir_all(&gt_dir).map_err(|e| Error::io(&gt_dir, e))?;
+    for it in &items {
+        it.ground_truth
+            .write_tum(gt_dir.join(format!("{}.tum", it.name)))?;
+    }
+    println!(
+        "run: suite {} ({} sequences, {} threads), init {}, policies {}",
+        suite.name(),
+        items.len(),
+        jobs,
+        args.init,
+        policies.join(", ")
+    );
+    let mut report = SuiteReport {
+        suite: suite.name(),
+        init: &args.init,
+        overrides: set,
+        max_frames: args.max_frames,
+        jobs,
+        policies: Vec::new(),
+    };
+    for (name, (cfg, policy)) in policies.iter().zip(&choices) {
+        let runs = run_all(&items, *cfg, policy, args.max_frames, Some(jobs), true)?;
+        let dir = args.out.join(name);
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        for (r, out) in &runs {
+            out.trajectory
+                .write_tum(dir.join(format!("{}.tum", r.sequence)))?;
+            write(
+                &dir.join(format!("{}.stats.csv", r.sequence)),
+                &out.stats_csv(),
+            )?;
+        }
+        let sequences: Vec<SequenceResult> = runs.into_iter().map(|(r, _)| r).collect();
+        let summary = Summary::of(&sequences);
+        println!(
+            "\npolicy {name}\n{}{}",
+            markdown_table(&sequences),
+            summary.line()
+        );
+        report.policies.push(PolicyResults {
+            policy: name.to_string(),
+            summary,
+            sequences,
+        });
+    }
+    let md = suite_markdown(&report);
+    if report.policies.len() > 1 {
+        println!("\n{}", comparison_table(&report.policies));
+    }
+    write_json(&args.out.join("suite.json"), &report)?;
+    write(&args.out.join("suite.md"), &md)?;
+    println!(
+        "wrote {}/{{suite.json, suite.md, <policy>/<sequence>.tum, <policy>/<sequence>.stats.csv, ground_truth/}}",
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn comparison_table(policies: &[PolicyResults]) -> String {
+    let mut s = String::from(
+        "| policy | completed | median ATE Sim3 (m) | tracked | resets | keyframes | ms/frame (median) |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    for p in policies {
+        let m = &p.summary;
+        s += &format!(
+            "| {} | {}/{} | {} | {}/{} | {} | {} | {} |\n",
+            p.policy,
+            m.completed,
+            m.sequences,
+            m.median_ate_m.map_or("-".into(), |v| format!("{v:.4}")),
+            m.tracked,
+            m.frames,
+            m.resets,
+            m.keyframes,
+            m.median_ms_per_frame
+                .map_or("-".into(), |v| format!("{v:.2}"))
+        );
+    }
+    s
+}
+
+fn suite_markdown(r: &SuiteReport) -> String {
+    let mut s = format!(
+        "# rlvo run --suite {} (init {}{})\n\n",
+        r.suite,
+        r.init,
+        if r.overrides.is_empty() {
+            String::new()
+        } else {
+            format!(", overrides {}", r.overrides.join(" "))
+        }
+    );
+    if r.policies.len() > 1 {
+        s += &comparison_table(&r.policies);
+        s += "\n";
+    }
+    for p in &r.policies {
+        s += &format!(
+            "## {}\n\n{}\n{}\n\n",
+            p.policy,
+            markdown_table(&p.sequences),
+            p.summary.line()
+        );
+    }
+    s
 }

@@ -310,6 +310,11 @@ impl SynthSequence {
         &self.poses
     }
 
+    /// The ground truth as a trajectory (for evaluation and export).
+    pub fn ground_truth(&self) -> Result<crate::trajectory::Trajectory, Error> {
+        crate::trajectory::Trajectory::new(self.times.clone(), self.poses.clone())
+    }
+
     /// The world.
     pub fn scene(&self) -> &Scene {
         &self.scene
