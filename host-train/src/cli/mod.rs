@@ -3,6 +3,7 @@
 pub mod demo;
 pub mod eval;
 pub mod firmware;
+pub mod grid_search;
 pub mod plot;
 pub mod record;
 pub mod run;
@@ -49,12 +50,16 @@ pub enum Command {
     /// Rollout throughput (env-steps/s) of a VO config with its breakdown.
     #[cfg(feature = "train")]
     RlBench(rl_eval::RlBenchArgs),
-    /// Run the VO over a dataset: TUM trajectory + per-frame stats CSV.
+    /// Run the VO over a dataset (TUM trajectory + per-frame stats CSV) or
+    /// over a synthetic evaluation suite (`--suite`: results table).
     Run(run::RunArgs),
     /// Run the onboard firmware loop on the host over a replay (per-frame report).
     Firmware(firmware::FirmwareArgs),
     /// Record a dataset sequence into a compact replay file for the firmware.
     Record(record::RecordArgs),
+    /// Grid search of the VO heuristic's thresholds on procedural training
+    /// sequences; writes the best configuration (TOML + JSON).
+    GridSearch(grid_search::GridSearchArgs),
 }
 
 /// Run the parsed command line.
@@ -77,6 +82,7 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::Run(a) => run::run(&a)?,
         Command::Firmware(a) => firmware::run(&a)?,
         Command::Record(a) => record::run(&a)?,
+        Command::GridSearch(a) => grid_search::run(&a)?,
     }
     Ok(())
 }
