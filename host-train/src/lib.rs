@@ -5,6 +5,7 @@
 //! learning of the agent ([`rl`]), and the `rlvo` CLI's commands ([`cli`]).
 #![forbid(unsafe_code)]
 
+pub mod agent_policy;
 pub mod cli;
 pub mod dataset;
 pub mod error;

@@ -20,7 +20,8 @@ pub struct RunArgs {
     /// Dataset layout (detected when omitted).
     #[arg(long)]
     pub format: Option<Format>,
-    /// Decision policy: heuristic-svo, heuristic-dso, always, never.
+    /// Decision policy: heuristic-svo, heuristic-dso, always, never, or the
+    /// path of an agent blob (f32 or int8, e.g. `models/agent_vo_kitti_f32.postcard`).
     #[arg(long, default_value = "heuristic-svo")]
     pub policy: String,
     /// Initialisation: gt (ground-truth relative pose) or own (two-view).
@@ -84,7 +85,17 @@ pub fn config_and_policy(
 
 /// Run `rlvo run`.
 pub fn run(args: &RunArgs) -> Result<()> {
-    let (cfg, mut policy) = config_and_policy(&args.policy, &args.init, &args.set)?;
+    let mut agent = crate::agent_policy::from_policy_arg(&args.policy)?;
+    let builtin = if agent.is_some() {
+        "heuristic-svo"
+    } else {
+        &args.policy
+    };
+    let (cfg, mut builtin) = config_and_policy(builtin, &args.init, &args.set)?;
+    let policy: &mut dyn DecisionPolicy = match agent.as_mut() {
+        Some(a) => a,
+        None => &mut builtin,
+    };
     let seq = Sequence::open(&args.dataset, args.format)?;
     println!(
         "run: {} ({:?}, {} frames, {}x{}), policy {}",
@@ -95,7 +106,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         seq.camera().height,
         policy.name()
     );
-    let out = run_vo(&seq, cfg, &mut policy, args.max_frames, true)?;
+    let out = run_vo(&seq, cfg, policy, args.max_frames, true)?;
     out.trajectory.write_tum(&args.out)?;
     let stats = args.out.with_extension("stats.csv");
     std::fs::write(&stats, out.stats_csv()).map_err(|e| Error::io(&stats, e))?;

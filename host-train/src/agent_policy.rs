@@ -1,0 +1,302 @@
+//! An `agent-core` weight blob (f32 or int8, told apart by the header) as a
+//! [`DecisionPolicy`] for the VO runner, and the int8 derivation of an f32
+//! model: calibration observations recorded from heuristic VO runs, fold,
+//! calibrate, quantise, encode.
+//!
+//! The policy decides only on agent-valid steps
+//! ([`FrameReport::is_agent_step`]); elsewhere it hands the frame to the VO
+//! heuristic ([`Decisions::HEURISTIC`]), exactly like training.
+
+use std::path::Path;
+
+use agent_core::blob::{decode_f32, read_header};
+use agent_core::int8::{decode_int8, encode_int8, INT8_BLOB_MAX_LEN};
+use agent_core::{
+    calibrate, quantize_int8, FoldedF32, ModelF32, ModelInt8, Observation, Quantisation, Scratch,
+};
+use vo_core::report::FrameReport;
+use vo_core::{Config, Decisions};
+
+use crate::error::{Error, Result};
+use crate::runner::{run_vo, DecisionPolicy, FrameSource};
+
+/// The network behind an [`AgentPolicy`] (boxed: hundreds of KiB).
+pub enum AgentModel {
+    /// Folded f32 network (decoded from an f32 blob).
+    F32(Box<FoldedF32>),
+    /// int8 network (decoded from an int8 blob).
+    Int8(Box<ModelInt8>),
+}
+
+/// A decoded agent blob deciding keyframe and grid cell per agent step.
+pub struct AgentPolicy {
+    model: AgentModel,
+    scratch: Box<Scratch>,
+    label: String,
+    /// Agent steps decided so far.
+    pub steps: usize,
+}
+
+/// Decode an f32 blob into a boxed model (`what` names the blob in errors).
+pub fn decode_f32_model(bytes: &[u8], what: &str) -> Result<Box<ModelF32>> {
+    let mut m = Box::new(ModelF32::zeroed());
+    decode_f32(bytes, &mut m).map_err(|e| blob_error(what, e))?;
+    Ok(m)
+}
+
+/// The folded f32 network of `model`.
+pub fn fold(model: &ModelF32) -> Box<FoldedF32> {
+    let mut f = Box::new(FoldedF32::zeroed());
+    f.fold_from(model);
+    f
+}
+
+fn blob_error(what: &str, e: agent_core::Error) -> Error {
+    Error::Export(format!("{what}: not a valid agent blob: {e:?}"))
+}
+
+impl AgentPolicy {
+    /// Decode `bytes` (f32 or int8 blob, detected from the header).
+    pub fn from_blob(bytes: &[u8], what: &str) -> Result<Self> {
+        let header = read_header(bytes).map_err(|e| blob_error(what, e))?;
+        let model = match header.quantisation {
+            Quantisation::F32 => AgentModel::F32(fold(&*decode_f32_model(bytes, what)?)),
+            Quantisation::Int8 => {
+                let mut q = Box::new(ModelInt8::zeroed());
+                decode_int8(bytes, &mut q).map_err(|e| blob_error(what, e))?;
+                AgentModel::Int8(q)
+            }
+        };
+        let kind = match model {
+            AgentModel::F32(_) => "f32",
+            AgentModel::Int8(_) => "int8",
+        };
+        Ok(AgentPolicy {
+            model,
+            scratch: Box::new(Scratch::new()),
+            label: format!("agent({what}, {kind})"),
+            steps: 0,
+        })
+    }
+
+    /// Read and decode the blob at `path`.
+    pub fn load(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        Self::from_blob(&bytes, &path.display().to_string())
+    }
+
+    /// The network.
+    pub fn model(&self) -> &AgentModel {
+        &self.model
+    }
+
+    /// Logits for `obs` (layout of `agent_core::forward_f32_logits`).
+    pub fn logits(&mut self, obs: &Observation) -> [f32; agent_core::dims::N_LOGITS] {
+        match &self.model {
+            AgentModel::F32(f) => f.logits(obs, &mut self.scratch),
+            AgentModel::Int8(q) => q.logits(obs, &mut self.scratch),
+        }
+    }
+}
+
+impl DecisionPolicy for AgentPolicy {
+    fn decide(&mut self, last: Option<&FrameReport>) -> Decisions {
+        let Some(r) = last.filter(|r| r.is_agent_step()) else {
+            return Decisions::HEURISTIC;
+        };
+        self.steps += 1;
+        let obs = Observation::from_report(r);
+        match &self.model {
+            AgentModel::F32(f) => f.decide(&obs, &mut self.scratch),
+            AgentModel::Int8(q) => q.decide(&obs, &mut self.scratch),
+        }
+    }
+    fn name(&self) -> String {
+        self.label.clone()
+    }
+}
+
+/// The agent policy a `--policy` argument names: `None` for a built-in
+/// policy name, the decoded blob for a path (anything containing a path
+/// separator or a dot, or an existing file).
+pub fn from_policy_arg(arg: &str) -> Result<Option<AgentPolicy>> {
+    let path = Path::new(arg);
+    if path.is_file() || arg.contains(['/', '\\', '.']) {
+        AgentPolicy::load(path).map(Some)
+    } else {
+        Ok(None)
+    }
+}
+
+/// Records the agent observation of every agent step while the VO heuristic
+/// decides (calibration data for int8).
+struct Recorder {
+    observations: Vec<Observation>,
+}
+
+impl DecisionPolicy for Recorder {
+    fn decide(&mut self, last: Option<&FrameReport>) -> Decisions {
+        if let Some(r) = last.filter(|r| r.is_agent_step()) {
+            self.observations.push(Observation::from_report(r));
+        }
+        Decisions::HEURISTIC
+    }
+    fn name(&self) -> String {
+        "heuristic (recording)".into()
+    }
+}
+
+/// The agent observations of a heuristic VO run over `frames[range]`
+/// (`vo_core::Config::default()`, as in training and `rlvo run`).
+pub fn record_observations(
+    frames: &dyn FrameSource,
+    range: std::ops::Range<usize>,
+    progress: bool,
+) -> Result<Vec<Observation>> {
+    let slice = SliceSource {
+        inner: frames,
+        range,
+    };
+    let mut rec = Recorder {
+        observations: Vec::new(),
+    };
+    run_vo(&slice, Config::default(), &mut rec, None, progress)?;
+    Ok(rec.observations)
+}
+
+impl FrameSource for crate::rl::vo_env::Frames {
+    fn camera(&self) -> vo_core::Camera {
+        self.camera
+    }
+    fn len(&self) -> usize {
+        self.images.len()
+    }
+    fn frame(&self, i: usize) -> Result<(Vec<u8>, f64, Option<vo_core::Se3>)> {
+        let missing = || Error::InvalidArgument(format!("{}: no frame {i}", self.name));
+        let image = self.images.get(i).ok_or_else(missing)?.clone();
+        let t = self.timestamps.get(i).copied().unwrap_or(0.0);
+        Ok((image, t, self.poses.get(i).copied()))
+    }
+}
+
+/// Frames `range` of another source.
+struct SliceSource<'a> {
+    inner: &'a dyn FrameSource,
+    range: std::ops::Range<usize>,
+}
+
+impl FrameSource for SliceSource<'_> {
+    fn camera(&self) -> vo_core::Camera {
+        self.inner.camera()
+    }
+    fn len(&self) -> usize {
+        self.range
+            .end
+            .min(self.inner.len())
+            .saturating_sub(self.range.start)
+    }
+    fn frame(&self, i: usize) -> Result<(Vec<u8>, f64, Option<vo_core::Se3>)> {
+        self.inner.frame(self.range.start + i)
+    }
+}
+
+/// int8 model of `model` calibrated on `observations` (nearest rounding).
+pub fn quantize(model: &ModelF32, observations: &[Observation]) -> Result<Box<ModelInt8>> {
+    let folded = fold(model);
+    let mut scratch = Box::new(Scratch::new());
+    let cal = calibrate(&folded, observations, &mut scratch)
+        .map_err(|e| Error::Export(format!("calibration: {e:?}")))?;
+    let mut header = model.header.clone();
+    header.quantisation = Quantisation::Int8;
+    let mut q = Box::new(ModelInt8::zeroed());
+    quantize_int8(&folded, &header, &cal, None, &mut q)
+        .map_err(|e| Error::Export(format!("quantisation: {e:?}")))?;
+    Ok(q)
+}
+
+/// The encoded blob of `q`.
+pub fn int8_blob(q: &ModelInt8) -> Result<Vec<u8>> {
+    let mut out = vec![0u8; INT8_BLOB_MAX_LEN];
+    let n = encode_int8(q, &mut out)
+        .map_err(|e| Error::Export(format!("encoding the int8 blob: {e:?}")))?;
+    out.truncate(n);
+    Ok(out)
+}
+
+/// How well an int8 model follows its f32 original.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Agreement {
+    /// Observations compared.
+    pub count: usize,
+    /// Observations where both pick the same (argmax) action.
+    pub same: usize,
+    /// Largest |logit difference|.
+    pub max_err: f32,
+    /// Mean |logit difference| (over all logits).
+    pub mean_err: f32,
+}
+
+impl Agreement {
+    /// Fraction of observations with the same action (1 when empty).
+    pub fn rate(&self) -> f64 {
+        if self.count == 0 {
+            1.0
+        } else {
+            self.same as f64 / self.count as f64
+        }
+    }
+}
+
+impl std::fmt::Display for Agreement {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "same action {}/{} ({:.2}%), logit error max {:.4} mean {:.5}",
+            self.same,
+            self.count,
+            100.0 * self.rate(),
+            self.max_err,
+            self.mean_err
+        )
+    }
+}
+
+/// Compare `q` against the f32 `model` on `observations`.
+pub fn agreement(model: &ModelF32, q: &ModelInt8, observations: &[Observation]) -> Agreement {
+    let folded = fold(model);
+    let mut scratch = Box::new(Scratch::new());
+    let mut a = Agreement {
+        count: observations.len(),
+        ..Agreement::default()
+    };
+    let mut sum = 0.0f64;
+    for obs in observations {
+        let lf = folded.logits(obs, &mut scratch);
+        let lq = q.logits(obs, &mut scratch);
+        if agent_core::Action::argmax(&lf) == agent_core::Action::argmax(&lq) {
+            a.same += 1;
+        }
+        for (x, y) in lf.iter().zip(&lq) {
+            let d = (x - y).abs();
+            a.max_err = a.max_err.max(d);
+            sum += f64::from(d);
+        }
+    }
+    let n = observations.len() * agent_core::dims::N_LOGITS;
+    a.mean_err = if n == 0 { 0.0 } else { (sum / n as f64) as f32 };
+    a
+}
+
+/// Derive an int8 blob from the f32 blob `f32_bytes`, calibrated on
+/// `observations`; returns the blob and its agreement with the f32 model on
+/// the same observations.
+pub fn int8_from_f32_blob(
+    f32_bytes: &[u8],
+    what: &str,
+    observations: &[Observation],
+) -> Result<(Vec<u8>, Agreement)> {
+    let m = decode_f32_model(f32_bytes, what)?;
+    let q = quantize(&m, observations)?;
+    let agree = agreement(&m, &q, observations);
+    Ok((int8_blob(&q)?, agree))
+}

@@ -1,0 +1,119 @@
+//! The agent blob as a VO decision policy, and int8 derived from the shipped
+//! f32 blob, on the built-in synthetic room (no dataset needed).
+
+use host_train::agent_policy::{
+    from_policy_arg, int8_from_f32_blob, record_observations, AgentModel, AgentPolicy,
+};
+use host_train::runner::{run_vo, DecisionPolicy};
+use host_train::scene::RoomSequence;
+
+const SHIPPED_F32: &str = "../models/agent_vo_kitti_f32.postcard";
+
+fn shipped() -> Vec<u8> {
+    std::fs::read(SHIPPED_F32).expect("the shipped f32 blob is in the repository")
+}
+
+fn room(frames: usize) -> RoomSequence {
+    RoomSequence {
+        frames,
+        ..RoomSequence::default()
+    }
+}
+
+#[test]
+fn f32_and_int8_blobs_drive_the_vo() {
+    let f32_blob = shipped();
+    let seq = room(60);
+    let obs = record_observations(&seq, 0..seq.frames, false).unwrap();
+    assert!(obs.len() > 20, "only {} agent steps recorded", obs.len());
+    let (int8_blob, agree) = int8_from_f32_blob(&f32_blob, "shipped", &obs).unwrap();
+    eprintln!("int8 vs f32 on {} room observations: {agree}", obs.len());
+    assert!(agree.rate() >= 0.99, "{agree}");
+    assert!(int8_blob.len() < f32_blob.len() / 4);
+
+    for (blob, want_int8) in [(&f32_blob, false), (&int8_blob, true)] {
+        let mut policy = AgentPolicy::from_blob(blob, "test").unwrap();
+        assert_eq!(matches!(policy.model(), AgentModel::Int8(_)), want_int8);
+        let out = run_vo(
+            &room(40),
+            vo_core::Config::default(),
+            &mut policy,
+            None,
+            false,
+        )
+        .unwrap();
+        eprintln!(
+            "{}: {} agent steps, tracked {}, keyframes {}",
+            policy.name(),
+            policy.steps,
+            out.trajectory.len(),
+            out.keyframes
+        );
+        assert!(policy.steps > 10);
+        assert!(out.trajectory.len() > 20);
+    }
+}
+
+#[test]
+fn non_agent_steps_fall_back_to_the_heuristic() {
+    let mut policy = AgentPolicy::from_blob(&shipped(), "test").unwrap();
+    assert_eq!(policy.decide(None), vo_core::Decisions::HEURISTIC);
+    let report = vo_core::FrameReport::default();
+    assert!(!report.is_agent_step());
+    assert_eq!(policy.decide(Some(&report)), vo_core::Decisions::HEURISTIC);
+    assert_eq!(policy.steps, 0);
+}
+
+#[test]
+fn corrupt_blobs_are_clear_errors() {
+    let good = shipped();
+    let mut flipped = good.clone();
+    let mid = flipped.len() / 2;
+    flipped[mid] ^= 0x40;
+    let cases: [(&[u8], &str); 3] = [
+        (&flipped, "CrcMismatch"),
+        (&good[..good.len() / 3], "Truncated"),
+        (b"not a blob at all", "BadMagic"),
+    ];
+    for (bytes, want) in cases {
+        let err = AgentPolicy::from_blob(bytes, "bad.postcard")
+            .err()
+            .expect("corrupt blob accepted")
+            .to_string();
+        assert!(err.contains("bad.postcard") && err.contains(want), "{err}");
+    }
+    assert!(from_policy_arg("heuristic-svo").unwrap().is_none());
+    let missing = from_policy_arg("no/such/agent.postcard").err().unwrap();
+    assert!(missing.to_string().contains("agent.postcard"), "{missing}");
+}
+
+/// int8 from the shipped f32 blob, calibrated on the shipped config's
+/// training frames (KITTI 07 frames 0..110, full resolution; the same
+/// observations `rlvo export --blob ... --quant int8` records), checked on
+/// them and on the held-out frames 110..160, written to
+/// `models/agent_vo_kitti_int8.postcard`. Needs `../shared/data`; a few
+/// minutes: `cargo test --release -p host-train --no-default-features --test agent_policy -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn shipped_int8_from_kitti_07() {
+    let path = "../../shared/data/kitti/sequences/07";
+    if !std::path::Path::new(path).exists() {
+        eprintln!("skipping: ../shared/data not found");
+        return;
+    }
+    let seq = host_train::dataset::Sequence::open(path, None).unwrap();
+    let calib = record_observations(&seq, 0..110, true).unwrap();
+    let held_out = record_observations(&seq, 110..160, true).unwrap();
+    let (blob, agree) = int8_from_f32_blob(&shipped(), SHIPPED_F32, &calib).unwrap();
+    let f32_model = host_train::agent_policy::decode_f32_model(&shipped(), "f32").unwrap();
+    let mut q = Box::new(agent_core::ModelInt8::zeroed());
+    agent_core::int8::decode_int8(&blob, &mut q).unwrap();
+    let held = host_train::agent_policy::agreement(&f32_model, &q, &held_out);
+    eprintln!("calibration frames 0..110: {agree}\nheld-out frames 110..160: {held}");
+    assert!(agree.rate() >= 0.99, "{agree}");
+    std::fs::write("../models/agent_vo_kitti_int8.postcard", &blob).unwrap();
+    eprintln!(
+        "wrote ../models/agent_vo_kitti_int8.postcard ({} bytes)",
+        blob.len()
+    );
+}
