@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
-use crate::rl::export::export_checkpoint;
+use crate::rl::export::{export_checkpoint, export_int8_from_blob};
 
 /// Weight storage of the exported blob.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -19,8 +19,15 @@ pub enum Quant {
 #[derive(Args, Debug)]
 pub struct ExportArgs {
     /// Checkpoint written by `rlvo train`.
+    #[arg(long, required_unless_present = "blob", conflicts_with = "blob")]
+    pub checkpoint: Option<PathBuf>,
+    /// An f32 agent blob to derive an int8 blob from (with `--quant int8`).
     #[arg(long)]
-    pub checkpoint: PathBuf,
+    pub blob: Option<PathBuf>,
+    /// VO training config whose training frames calibrate a `--blob` (the
+    /// checkpoint's own config is used with `--checkpoint`).
+    #[arg(long, default_value = "models/agent_vo_kitti.toml")]
+    pub config: PathBuf,
     /// Weight storage.
     #[arg(long, value_enum, default_value = "f32")]
     pub quant: Quant,
@@ -31,7 +38,14 @@ pub struct ExportArgs {
 
 /// Run `rlvo export`.
 pub fn run(args: ExportArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let report = export_checkpoint(&args.checkpoint, args.quant == Quant::Int8, &args.out)?;
+    let report = match (&args.checkpoint, &args.blob) {
+        (Some(ckpt), _) => export_checkpoint(ckpt, args.quant == Quant::Int8, &args.out)?,
+        (None, Some(blob)) if args.quant == Quant::Int8 => {
+            export_int8_from_blob(blob, &args.config, &args.out)?
+        }
+        (None, Some(_)) => return Err("--blob derives int8 blobs: pass --quant int8".into()),
+        (None, None) => return Err("pass --checkpoint or --blob".into()),
+    };
     println!("{report}");
     Ok(())
 }

@@ -1,11 +1,17 @@
 //! Export of a trained actor to an `agent-core` weight blob.
 
 use agent_core::blob::{encode_f32, F32_BLOB_MAX_LEN};
-use agent_core::{ActorParamsF32, Header, ModelF32, Normaliser, Provenance, Quantisation};
+use agent_core::{
+    ActorParamsF32, Header, ModelF32, Normaliser, Observation, Provenance, Quantisation,
+};
 
 use super::actor_params::ActorParams;
 use super::model::ActorCritic;
 use super::normalizer::{RunningNorm, NORM_CLIP, NORM_EPSILON};
+use super::train_config::{EnvKind, TrainConfig};
+use crate::agent_policy::{
+    agreement, int8_blob, int8_from_f32_blob, quantize, record_observations,
+};
 use crate::error::{Error, Result};
 
 /// FNV-1a 64 of `text` (the configuration hash stored in blobs).
@@ -118,8 +124,20 @@ pub fn export_checkpoint(
         training_steps: state.env_steps,
     };
     if int8 {
-        return Err(Error::Export(
-            "int8 export needs agent-core's int8 path (not merged yet)".into(),
+        let config = TrainConfig::parse(&ckpt.config_toml, checkpoint)?;
+        let observations = calibration_observations(&config)?;
+        let m = model_f32(&model, &norm, provenance)?;
+        let q = quantize(&m, &observations)?;
+        let agree = agreement(&m, &q, &observations);
+        let blob = int8_blob(&q)?;
+        super::checkpoint::write_atomic(out, &blob)?;
+        return Ok(format!(
+            "wrote {} ({} bytes, int8, iteration {}, {} env steps); calibrated on {} observations: {agree}",
+            out.display(),
+            blob.len(),
+            state.iteration,
+            state.env_steps,
+            observations.len()
         ));
     }
     let blob = f32_blob(&model, &norm, provenance)?;
@@ -130,5 +148,51 @@ pub fn export_checkpoint(
         blob.len(),
         state.iteration,
         state.env_steps
+    ))
+}
+
+/// int8 calibration observations of a VO training config: the agent
+/// observation of every agent step of a heuristic VO run over each training
+/// slice (`[vo] sequences` x `train_frames`, at the training resolution).
+pub fn calibration_observations(config: &TrainConfig) -> Result<Vec<Observation>> {
+    if config.run.env != EnvKind::Vo {
+        return Err(Error::Export(format!(
+            "int8 calibration records VO observations: the training config has env {:?}, not vo",
+            config.run.env
+        )));
+    }
+    let (train, _) = super::session::load_vo_pools(config)?;
+    let mut observations = Vec::new();
+    for frames in train.iter() {
+        observations.extend(record_observations(frames, 0..frames.len(), true)?);
+    }
+    if observations.is_empty() {
+        return Err(Error::Export(
+            "int8 calibration: the VO produced no agent step on the training frames".into(),
+        ));
+    }
+    Ok(observations)
+}
+
+/// Derive an int8 blob from the f32 blob at `blob`, calibrated on the
+/// training frames of the VO training config at `config`; returns a
+/// one-line description with the int8/f32 agreement.
+pub fn export_int8_from_blob(
+    blob: &std::path::Path,
+    config: &std::path::Path,
+    out: &std::path::Path,
+) -> Result<String> {
+    let bytes = std::fs::read(blob).map_err(|e| Error::io(blob, e))?;
+    let (cfg, _) = TrainConfig::load(config)?;
+    let observations = calibration_observations(&cfg)?;
+    let (q, agree) = int8_from_f32_blob(&bytes, &blob.display().to_string(), &observations)?;
+    super::checkpoint::write_atomic(out, &q)?;
+    Ok(format!(
+        "wrote {} ({} bytes, int8 from {}); calibrated on {} observations of {}: {agree}",
+        out.display(),
+        q.len(),
+        blob.display(),
+        observations.len(),
+        config.display()
     ))
 }
