@@ -13,7 +13,7 @@ mod common;
 
 use std::time::Duration;
 
-use firmware_sim::host::{random_policy_blob, run_host};
+use firmware_sim::host::run_host;
 use firmware_sim::telemetry::decode_stream;
 use vo_core::Config;
 
@@ -23,7 +23,8 @@ fn qemu_firmware_matches_host_loop_bit_for_bit() {
         return;
     };
     let replay = common::synthetic_replay(320, 240, 24);
-    let blob = random_policy_blob(11).unwrap();
+    // the shipped int8 blob, as the Cortex-M7 image runs by default
+    let blob = common::shipped_blob("int8");
     let host = run_host(&replay, &blob, Config::default()).unwrap();
     // a meaningful comparison: the VO tracks and the agent decides
     assert!(host.totals.agent_steps >= 15, "{:?}", host.totals);

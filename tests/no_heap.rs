@@ -40,23 +40,30 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn the_loop_never_allocates() {
     let replay = common::synthetic_replay(320, 240, 20);
-    let blob = firmware_sim::host::random_policy_blob(3).unwrap();
-    // start-up: may allocate (model, storage, buffers)
-    let mut fw =
-        firmware_sim::host::HostFirmware::start(&replay, &blob, vo_core::Config::default())
-            .unwrap();
-    // the counter sees allocations from any thread; the test harness's other
-    // threads are idle while this single test runs
-    ARMED.store(true, Ordering::SeqCst);
-    let result = fw.run();
-    ARMED.store(false, Ordering::SeqCst);
-    let (totals, memory) = result.unwrap();
-    let (n, bytes) = (ALLOCS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst));
-    assert_eq!(n, 0, "{n} allocations ({bytes} bytes) in the loop");
-    // the loop did real work: tracking and agent decisions
-    assert_eq!(totals.frames, 20);
-    assert!(totals.agent_steps > 0, "{totals:?}");
-    println!("static memory: {memory:?} = {} bytes", memory.total());
+    // the shipped int8 and f32 blobs (int8 and folded f32 forward paths)
+    for kind in ["int8", "f32"] {
+        let blob = common::shipped_blob(kind);
+        // start-up: may allocate (model, storage, buffers)
+        let mut fw =
+            firmware_sim::host::HostFirmware::start(&replay, &blob, vo_core::Config::default())
+                .unwrap();
+        assert_eq!(fw.model().kind(), kind);
+        // the counter sees allocations from any thread; the test harness's
+        // other threads are idle while this single test runs
+        ARMED.store(true, Ordering::SeqCst);
+        let result = fw.run();
+        ARMED.store(false, Ordering::SeqCst);
+        let (totals, memory) = result.unwrap();
+        let (n, bytes) = (ALLOCS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst));
+        assert_eq!(n, 0, "{kind}: {n} allocations ({bytes} bytes) in the loop");
+        // the loop did real work: tracking and agent decisions
+        assert_eq!(totals.frames, 20);
+        assert!(totals.agent_steps > 0, "{kind}: {totals:?}");
+        println!(
+            "{kind}: static memory: {memory:?} = {} bytes",
+            memory.total()
+        );
+    }
 
     // the counter does count: an allocation while armed is seen
     ARMED.store(true, Ordering::SeqCst);

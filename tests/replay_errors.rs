@@ -77,7 +77,8 @@ fn cases() -> Vec<(&'static str, Vec<u8>, Error)> {
 }
 
 fn blob() -> Vec<u8> {
-    firmware_sim::host::random_policy_blob(7).expect("random blob")
+    // the shipped int8 blob: what the Cortex-M7 image runs
+    common::shipped_blob("int8")
 }
 
 fn corrupt_blob() -> Vec<u8> {

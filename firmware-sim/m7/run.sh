@@ -7,9 +7,12 @@
 #   bash firmware-sim/m7/run.sh --build-only       build and report size only
 #   bash firmware-sim/m7/run.sh --ci               the CI check: a short replay (the
 #       synthetic wall replay, 24 frames at 320x240, which the VO initialises on and
-#       tracks, so the agent decides) and a policy blob (models/policy.blob if shipped,
-#       else a seeded random policy) run on the host loop (`rlvo firmware`) and on
-#       QEMU; the two telemetry streams must be byte-identical.
+#       tracks, so the agent decides) and the shipped int8 blob
+#       (models/agent_vo_kitti_int8.postcard) run on the host loop (`rlvo firmware`)
+#       and on QEMU; the two telemetry streams must be byte-identical.
+#
+# The image runs int8 blobs; RLVO_M7_F32=1 builds the folded-f32 image instead
+# (cargo feature `f32`, copied to target/m7/rlvo-m7-f32.elf).
 #
 # Route B (Debian rustc-web, see docs/firmware.md) is used when the caller
 # exports RLVO_BUILD_STD / RLVO_EMBEDDED_TARGET_DIR (as .ci/run does).
@@ -27,11 +30,17 @@ esac
 
 TARGET_DIR=${RLVO_EMBEDDED_TARGET_DIR:-$ROOT/target/m7}
 export RUSTFLAGS="-C link-arg=-Tlink.x ${RLVO_M7_EXTRA_RUSTFLAGS:-}"
+FEATURES=()
+ELF_NAME=rlvo-m7.elf
+if [ "${RLVO_M7_F32:-0}" = 1 ]; then
+    FEATURES=(--features f32)
+    ELF_NAME=rlvo-m7-f32.elf
+fi
 # shellcheck disable=SC2086
-cargo build --release ${RLVO_BUILD_STD:-} --target-dir "$TARGET_DIR"
+cargo build --release ${RLVO_BUILD_STD:-} --target-dir "$TARGET_DIR" "${FEATURES[@]}"
 ELF_BUILT=$TARGET_DIR/thumbv7em-none-eabihf/release/rlvo-m7
 mkdir -p "$ROOT/target/m7"
-ELF=$ROOT/target/m7/rlvo-m7.elf
+ELF=$ROOT/target/m7/$ELF_NAME
 if [ "$ELF_BUILT" != "$ELF" ]; then
     cp "$ELF_BUILT" "$ELF"
 fi
@@ -65,9 +74,9 @@ mkdir -p "$CI_DIR"
 # (KITTI 07 squeezed to 320x240 does not initialise within 30 frames with the
 # default VO config, so it would not exercise tracking or the agent)
 INPUT=(--synthetic 24)
-POLICY=(--random-policy 11)
-if [ -f models/policy.blob ]; then
-    POLICY=(--blob models/policy.blob)
+POLICY=(--blob models/agent_vo_kitti_int8.postcard)
+if [ "${RLVO_M7_F32:-0}" = 1 ]; then
+    POLICY=(--blob models/agent_vo_kitti_f32.postcard)
 fi
 "${RLVO[@]}" firmware "${INPUT[@]}" "${POLICY[@]}" --save-inputs "$CI_DIR" \
     --telemetry "$CI_DIR/host.telemetry" | tail -4

@@ -12,9 +12,14 @@
 //! VO's pyramid storage ([`STORAGE_BYTES`]), the model, one frame buffer
 //! ([`FRAME_BUF_BYTES`]). The host puts them on the heap once at start-up,
 //! the Cortex-M7 image in `static`s.
+//!
+//! The policy is the folded f32 network ([`FoldedF32`], from an f32 blob)
+//! or the int8 one ([`ModelInt8`], from an int8 blob): the same forward
+//! passes and argmax as `host_train::agent_policy::AgentPolicy`, so the
+//! loop and `rlvo run --policy BLOB` decide bit for bit alike.
 
 use agent_core::dims::{N_GRID, N_LOGITS};
-use agent_core::{Action, ModelF32, Observation};
+use agent_core::{Action, FoldedF32, ModelF32, ModelInt8, Observation, Quantisation, Scratch};
 use vo_core::{Camera, Config, Decisions, ImageView, Stage, Vo};
 
 use crate::error::Error;
@@ -32,27 +37,75 @@ pub const STORAGE_BYTES: usize = vo_core::storage_bytes(MAX_WIDTH, MAX_HEIGHT);
 /// Bytes of the frame buffer: one replay record of the largest frame.
 pub const FRAME_BUF_BYTES: usize = MAX_FRAME_PIXELS + FRAME_PAYLOAD_OVERHEAD + RECORD_OVERHEAD;
 
-/// A policy the loop can run: logits from an observation, and the grid
-/// table its grid head indexes.
+/// A policy the loop can run: logits from an observation (with the
+/// caller's working memory), and the grid table its grid head indexes.
 pub trait Policy {
     /// The network's logits (keyframe head, then grid head).
-    fn logits(&self, obs: &Observation) -> [f32; N_LOGITS];
+    fn logits(&self, obs: &Observation, scratch: &mut Scratch) -> [f32; N_LOGITS];
     /// Grid cell sizes (pixels) of the grid head, in logit order.
     fn grid_table(&self) -> &[u16; N_GRID];
 }
 
-impl Policy for ModelF32 {
-    fn logits(&self, obs: &Observation) -> [f32; N_LOGITS] {
-        agent_core::forward_f32_logits(self, obs)
+impl Policy for FoldedF32 {
+    fn logits(&self, obs: &Observation, scratch: &mut Scratch) -> [f32; N_LOGITS] {
+        FoldedF32::logits(self, obs, scratch)
+    }
+    fn grid_table(&self) -> &[u16; N_GRID] {
+        &self.grid_cell_px
+    }
+}
+
+impl Policy for ModelInt8 {
+    fn logits(&self, obs: &Observation, scratch: &mut Scratch) -> [f32; N_LOGITS] {
+        ModelInt8::logits(self, obs, scratch)
     }
     fn grid_table(&self) -> &[u16; N_GRID] {
         &self.header.grid_cell_px
     }
 }
 
+/// The weight storage of a blob, from its header.
+pub fn blob_quantisation(blob: &[u8]) -> Result<Quantisation, Error> {
+    agent_core::blob::read_header(blob)
+        .map(|h| h.quantisation)
+        .map_err(Error::Blob)
+}
+
+/// The weight storage a blob's header claims, read from the first bytes
+/// alone without checking the CRC (which needs the whole blob): only to
+/// name the cause when a blob does not fit a buffer; `None` when the
+/// prefix does not start with a readable header.
+pub fn peek_quantisation(prefix: &[u8]) -> Option<Quantisation> {
+    use agent_core::blob::{MAGIC, PREAMBLE_LEN};
+    if prefix.get(..MAGIC.len())? != MAGIC {
+        return None;
+    }
+    let header = prefix.get(PREAMBLE_LEN..)?;
+    postcard::take_from_bytes::<agent_core::Header>(header)
+        .ok()
+        .map(|(h, _)| h.quantisation)
+}
+
 /// Load an f32 blob from a byte slice (as if from flash) into `model`.
 pub fn load_blob_f32(blob: &[u8], model: &mut ModelF32) -> Result<(), Error> {
     agent_core::decode_f32(blob, model).map_err(Error::Blob)
+}
+
+/// Load an f32 blob into `model` and fold it into `folded` (the network
+/// the loop runs); `model` is only working memory afterwards.
+pub fn load_blob_folded(
+    blob: &[u8],
+    model: &mut ModelF32,
+    folded: &mut FoldedF32,
+) -> Result<(), Error> {
+    load_blob_f32(blob, model)?;
+    folded.fold_from(model);
+    Ok(())
+}
+
+/// Load an int8 blob from a byte slice (as if from flash) into `model`.
+pub fn load_blob_int8(blob: &[u8], model: &mut ModelInt8) -> Result<(), Error> {
+    agent_core::int8::decode_int8(blob, model).map_err(Error::Blob)
 }
 
 /// A monotonic tick counter (host: nanoseconds; Cortex-M: SysTick cycles).
@@ -126,6 +179,7 @@ pub struct Firmware<'a, P: Policy> {
     vo: Vo<&'a mut [u8]>,
     policy: &'a P,
     obs: Observation,
+    scratch: Scratch,
     processed: u32,
 }
 
@@ -153,11 +207,25 @@ impl<'a, P: Policy> Firmware<'a, P> {
             vo: Vo::new(camera, config, storage)?,
             policy,
             obs: Observation::default(),
+            scratch: Scratch::new(),
             processed: 0,
         })
     }
 
-    /// Bytes of this state (the VO without its storage, the observation).
+    /// [`Firmware::new`] written straight into `slot` (a `static` on the
+    /// firmware), so the state never sits in a caller's stack frame.
+    pub fn init_in<'s>(
+        slot: &'s mut core::mem::MaybeUninit<Self>,
+        camera: Camera,
+        config: Config,
+        storage: &'a mut [u8],
+        policy: &'a P,
+    ) -> Result<&'s mut Self, Error> {
+        Ok(slot.write(Self::new(camera, config, storage, policy)?))
+    }
+
+    /// Bytes of this state (the VO without its storage, the observation,
+    /// the policy's working memory).
     pub const STATE_BYTES: usize = core::mem::size_of::<Self>();
 
     /// The VO.
@@ -184,7 +252,7 @@ impl<'a, P: Policy> Firmware<'a, P> {
                     break;
                 }
             }
-            let logits = self.policy.logits(&self.obs);
+            let logits = self.policy.logits(&self.obs, &mut self.scratch);
             let a = Action::argmax(&logits);
             decisions = a.decisions(self.policy.grid_table());
             action = Some((a.keyframe as u8, a.grid as u8));

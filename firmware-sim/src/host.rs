@@ -7,12 +7,13 @@
 
 use std::time::Instant;
 
-use agent_core::ModelF32;
+use agent_core::{FoldedF32, ModelF32, ModelInt8, Quantisation};
 use vo_core::{Camera, Config, Se3, So3, Vec3};
 
 use crate::error::Error;
 use crate::firmware::{
-    load_blob_f32, Clock, Firmware, FrameResult, Totals, FRAME_BUF_BYTES, STORAGE_BYTES,
+    blob_quantisation, load_blob_folded, load_blob_int8, Clock, Firmware, FrameResult, Totals,
+    FRAME_BUF_BYTES, STORAGE_BYTES,
 };
 use crate::replay::{ReplayHeader, ReplayReader, ReplayWriter, SliceSource};
 
@@ -67,11 +68,54 @@ pub struct HostRun {
     pub memory: Memory,
 }
 
+/// The network the host loop runs, as the blob's header says.
+pub enum HostModel {
+    /// Folded f32 network (from an f32 blob).
+    F32(Box<FoldedF32>),
+    /// int8 network (from an int8 blob).
+    Int8(Box<ModelInt8>),
+}
+
+impl HostModel {
+    /// Decode `blob` (f32 or int8, from its header).
+    pub fn load(blob: &[u8]) -> Result<Self, Error> {
+        Ok(match blob_quantisation(blob)? {
+            Quantisation::F32 => {
+                let mut model = Box::new(ModelF32::zeroed());
+                let mut folded = Box::new(FoldedF32::zeroed());
+                load_blob_folded(blob, &mut model, &mut folded)?;
+                HostModel::F32(folded)
+            }
+            Quantisation::Int8 => {
+                let mut model = Box::new(ModelInt8::zeroed());
+                load_blob_int8(blob, &mut model)?;
+                HostModel::Int8(model)
+            }
+        })
+    }
+
+    /// Bytes of the decoded network.
+    pub fn bytes(&self) -> usize {
+        match self {
+            HostModel::F32(_) => core::mem::size_of::<FoldedF32>(),
+            HostModel::Int8(_) => core::mem::size_of::<ModelInt8>(),
+        }
+    }
+
+    /// "f32" or "int8".
+    pub fn kind(&self) -> &'static str {
+        match self {
+            HostModel::F32(_) => "f32",
+            HostModel::Int8(_) => "int8",
+        }
+    }
+}
+
 /// The loop's memory, allocated at start-up: the model, the VO storage, the
 /// frame buffer and the output buffers (sized for the replay's frame count).
 pub struct HostFirmware<'r> {
     reader: ReplayReader<SliceSource<'r>>,
-    model: Box<ModelF32>,
+    model: HostModel,
     storage: Vec<u8>,
     frame_buf: Vec<u8>,
     frames: Vec<FrameResult>,
@@ -83,8 +127,7 @@ impl<'r> HostFirmware<'r> {
     /// Open the replay, load the blob and allocate everything.
     pub fn start(replay: &'r [u8], blob: &[u8], config: Config) -> Result<Self, Error> {
         let reader = ReplayReader::open(SliceSource::new(replay))?;
-        let mut model = Box::new(ModelF32::zeroed());
-        load_blob_f32(blob, &mut model)?;
+        let model = HostModel::load(blob)?;
         let n = reader.header().frame_count as usize;
         Ok(Self {
             reader,
@@ -97,23 +140,35 @@ impl<'r> HostFirmware<'r> {
         })
     }
 
+    /// The decoded network.
+    pub fn model(&self) -> &HostModel {
+        &self.model
+    }
+
     /// Run the loop over the whole replay; allocates nothing.
     pub fn run(&mut self) -> Result<(Totals, Memory), Error> {
-        let camera = self.reader.camera()?;
-        let mut fw = Firmware::new(camera, self.config, &mut self.storage, &*self.model)?;
+        let Self {
+            reader,
+            model,
+            storage,
+            frame_buf,
+            frames,
+            telemetry,
+            config,
+        } = self;
+        let camera = reader.camera()?;
         let mut clock = HostClock::default();
-        let frames = &mut self.frames;
-        let totals = fw.run(
-            &mut self.reader,
-            &mut self.frame_buf,
-            &mut clock,
-            &mut self.telemetry,
-            |r| frames.push(*r),
-        )?;
+        let push = |r: &FrameResult| frames.push(*r);
+        let totals = match model {
+            HostModel::F32(m) => Firmware::new(camera, *config, storage, &**m)?
+                .run(reader, frame_buf, &mut clock, telemetry, push)?,
+            HostModel::Int8(m) => Firmware::new(camera, *config, storage, &**m)?
+                .run(reader, frame_buf, &mut clock, telemetry, push)?,
+        };
         let memory = Memory {
-            state: Firmware::<ModelF32>::STATE_BYTES,
+            state: Firmware::<ModelInt8>::STATE_BYTES,
             storage: self.storage.len(),
-            model: core::mem::size_of::<ModelF32>(),
+            model: self.model.bytes(),
             frame_buf: self.frame_buf.len(),
         };
         Ok((totals, memory))
@@ -131,7 +186,8 @@ impl<'r> HostFirmware<'r> {
     }
 }
 
-/// Run a replay with an f32 blob on the host: start, run, finish.
+/// Run a replay with an agent blob (f32 or int8) on the host: start, run,
+/// finish.
 pub fn run_host(replay: &[u8], blob: &[u8], config: Config) -> Result<HostRun, Error> {
     let mut fw = HostFirmware::start(replay, blob, config)?;
     let (totals, memory) = fw.run()?;

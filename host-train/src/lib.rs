@@ -7,6 +7,7 @@
 //! agent ([`rl`]), and the `rlvo` CLI's commands ([`cli`]).
 #![forbid(unsafe_code)]
 
+pub mod agent_policy;
 pub mod cli;
 pub mod dataset;
 pub mod error;
@@ -14,6 +15,7 @@ pub mod eval;
 pub mod grid_search;
 pub mod perturb;
 pub mod plot;
+pub mod replay_frames;
 pub mod rl;
 pub mod runner;
 pub mod suite_eval;

@@ -143,16 +143,42 @@ fn demo_runs_the_vo_on_the_built_in_scene() {
     let (ok, stdout, stderr) =
         rlvo(&["demo", "--frames", "30", "--out-dir", dir.to_str().unwrap()]);
     assert!(ok, "{stderr}");
+    // one table: the heuristic and the shipped agents (f32, int8)
     assert!(
-        stdout.contains("ATE (Sim3)") && stdout.contains("ms/frame"),
+        stdout.contains("| policy | ATE Sim3 (m) |") && stdout.contains("agent us/decision"),
         "{stdout}"
     );
+    let row = |name: &str| {
+        stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name}")))
+            .unwrap_or_else(|| panic!("no row {name}:\n{stdout}"))
+            .to_string()
+    };
+    assert!(row("heuristic-svo").ends_with("| - |"), "{stdout}");
+    for kind in ["f32", "int8"] {
+        let r = row(&format!("agent agent_vo_kitti_{kind} ({kind})"));
+        let us: f64 = r
+            .trim_end_matches(" |")
+            .rsplit("| ")
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(us > 0.0, "{r}");
+    }
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap()).unwrap();
     assert!(json["ate"]["rmse"].as_f64().unwrap() < 0.2);
-    let stats = std::fs::read_to_string(dir.join("stats.csv")).unwrap();
-    assert_eq!(stats.lines().count(), 31);
-    assert!(stats.contains("Tracking"));
+    for stem in [
+        "estimate",
+        "estimate_agent_vo_kitti_f32",
+        "estimate_agent_vo_kitti_int8",
+    ] {
+        let stats = std::fs::read_to_string(dir.join(format!("{stem}.stats.csv"))).unwrap();
+        assert_eq!(stats.lines().count(), 31, "{stem}");
+        assert!(stats.contains("Tracking"), "{stem}");
+    }
     assert!(image::open(dir.join("trajectory.png")).is_ok());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -3,19 +3,23 @@
 //! Renders a short built-in synthetic sequence with [`crate::synth`] (an
 //! office or hall world flown along random motion from a fixed procedural
 //! validation seed, never a training one; EuRoC-sized pinhole frames), runs
-//! the VO with its SVO heuristic and ground-truth initialisation, prints ATE,
-//! completion, keyframes and ms/frame, and writes the trajectory, stats and
-//! a plot.
+//! the VO with its SVO heuristic and ground-truth initialisation, then the
+//! agent-guided VO with the shipped agent blobs (f32 and int8) on the same
+//! frames, prints one comparison table (ATE, tracked / completed,
+//! keyframes, ms/frame, agent µs/decision), and writes the trajectories,
+//! stats and a plot.
 
 use std::path::PathBuf;
 
 use clap::Args;
 
+use crate::agent_policy::{AgentPolicy, PolicyChoice};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
 use crate::plot::plot_pair;
-use crate::runner::{run_vo, BuiltinPolicy};
+use crate::runner::{run_vo, DecisionPolicy, RenderedFrames, RunOutput};
 use crate::synth::{SynthSequence, SynthSpec, WorldFamily, TRAIN_SEED_END};
+use crate::trajectory::Trajectory;
 use vo_core::Camera;
 
 /// Seed of the demo's world and motion: procedural validation range
@@ -47,9 +51,14 @@ pub struct DemoArgs {
     /// Number of frames to render.
     #[arg(long, default_value_t = 150)]
     pub frames: usize,
-    /// Decision policy: heuristic-svo, heuristic-dso, always, never.
+    /// Baseline decision policy: heuristic-svo, heuristic-dso, always, never.
     #[arg(long, default_value = "heuristic-svo")]
     pub policy: String,
+    /// Agent blobs compared with the baseline: `shipped` (the f32 and int8
+    /// blobs of `models/`, built into the binary), comma-separated paths, or
+    /// `none` for the baseline alone.
+    #[arg(long, default_value = "shipped")]
+    pub agents: String,
     /// World family.
     #[arg(long, value_enum, default_value = "office")]
     pub world: DemoWorld,
@@ -74,50 +83,142 @@ pub fn demo_sequence(world: DemoWorld, frames: usize) -> Result<SynthSequence> {
     )
 }
 
+/// The shipped agent blobs (`models/`), built in so the demo needs no file.
+pub const SHIPPED_AGENTS: [(&str, &[u8]); 2] = [
+    (
+        "agent_vo_kitti_f32",
+        include_bytes!("../../../models/agent_vo_kitti_f32.postcard"),
+    ),
+    (
+        "agent_vo_kitti_int8",
+        include_bytes!("../../../models/agent_vo_kitti_int8.postcard"),
+    ),
+];
+
+/// The agents an `--agents` value names, with their table labels.
+fn agents(arg: &str) -> Result<Vec<(String, AgentPolicy)>> {
+    let label = |name: &str, a: &AgentPolicy| format!("agent {name} ({})", a.kind());
+    match arg.trim() {
+        "none" => Ok(Vec::new()),
+        "shipped" => SHIPPED_AGENTS
+            .iter()
+            .map(|(name, bytes)| {
+                let a = AgentPolicy::from_blob(bytes, name)?;
+                Ok((label(name, &a), a))
+            })
+            .collect(),
+        list => list
+            .split(',')
+            .map(|path| {
+                let a = AgentPolicy::load(std::path::Path::new(path.trim()))?;
+                Ok((label(&super::run::policy_label(path.trim()), &a), a))
+            })
+            .collect(),
+    }
+}
+
+/// One row of the demo's comparison table.
+struct Row {
+    policy: String,
+    out: RunOutput,
+    ate_m: Option<f64>,
+    agent_us: Option<f64>,
+}
+
+impl Row {
+    fn line(&self, frames: usize) -> String {
+        format!(
+            "| {} | {} | {}/{} | {} | {} | {} | {:.2} | {} |",
+            self.policy,
+            self.ate_m.map_or("-".into(), |v| format!("{v:.4}")),
+            self.out.trajectory.len(),
+            frames,
+            if self.out.completed() { "yes" } else { "no" },
+            self.out.resets,
+            self.out.keyframes,
+            self.out.median_ms(),
+            self.agent_us.map_or("-".into(), |v| format!("{v:.1}")),
+        )
+    }
+}
+
+fn ate(gt: &Trajectory, est: &Trajectory) -> Option<f64> {
+    (est.len() >= 3)
+        .then(|| evaluate(gt, est, &EvalConfig::default()).ok())
+        .flatten()
+        .map(|r| r.ate.rmse)
+}
+
 /// Run the demo.
 pub fn run(args: &DemoArgs) -> Result<()> {
     let seq = demo_sequence(args.world, args.frames.max(10))?;
     let set = super::run::overrides(args.config.as_deref(), &args.set)?;
-    let (cfg, mut policy): (_, BuiltinPolicy) =
-        super::run::config_and_policy(&args.policy, "gt", &set)?;
+    let (cfg, baseline) = super::run::config_and_policy(&args.policy, "gt", &set)?;
+    let mut policies = vec![(args.policy.clone(), PolicyChoice::Builtin(baseline))];
+    for (label, agent) in agents(&args.agents)? {
+        policies.push((label, PolicyChoice::Agent(agent)));
+    }
     let gt = seq.ground_truth()?;
     println!(
-        "demo: synthetic {:?} world (validation seed {DEMO_SEED}), {} frames of {}x{} at {} Hz, {:.2} m path, policy {}",
+        "demo: synthetic {:?} world (validation seed {DEMO_SEED}), {} frames of {}x{} at {} Hz, {:.2} m path",
         args.world,
         seq.len(),
         seq.camera().width,
         seq.camera().height,
         seq.spec().fps,
         gt.path_length(),
-        args.policy
     );
-    let out = run_vo(&seq, cfg, &mut policy, None, true)?;
+    // rendered once: every policy sees the same frames
+    let frames = RenderedFrames::new(&seq, None)?;
     std::fs::create_dir_all(&args.out_dir).map_err(|e| Error::io(&args.out_dir, e))?;
-    let est_path = args.out_dir.join("estimate.tum");
-    out.trajectory.write_tum(&est_path)?;
     gt.write_tum(args.out_dir.join("ground_truth.tum"))?;
-    let stats = args.out_dir.join("stats.csv");
-    std::fs::write(&stats, out.stats_csv()).map_err(|e| Error::io(&stats, e))?;
+    let mut rows = Vec::new();
+    for (i, (label, mut policy)) in policies.into_iter().enumerate() {
+        println!("running {}", policy.name());
+        let out = run_vo(&frames, cfg, &mut policy, None, true)?;
+        let stem = if i == 0 {
+            "estimate".to_string()
+        } else {
+            format!(
+                "estimate_{}",
+                label.split_whitespace().nth(1).unwrap_or("agent")
+            )
+        };
+        out.trajectory
+            .write_tum(args.out_dir.join(format!("{stem}.tum")))?;
+        let stats = args.out_dir.join(format!("{stem}.stats.csv"));
+        std::fs::write(&stats, out.stats_csv()).map_err(|e| Error::io(&stats, e))?;
+        let agent_us = match &policy {
+            PolicyChoice::Agent(a) if a.steps > 0 => Some(a.mean_decide_us()),
+            _ => None,
+        };
+        rows.push(Row {
+            ate_m: ate(&gt, &out.trajectory),
+            policy: label,
+            out,
+            agent_us,
+        });
+    }
+    println!(
+        "\n| policy | ATE Sim3 (m) | tracked | completed | resets | keyframes | ms/frame (median) | agent us/decision |\n\
+         |---|---|---|---|---|---|---|---|"
+    );
+    for r in &rows {
+        println!("{}", r.line(seq.len()));
+    }
+    let Some(base) = rows.first() else {
+        return Ok(());
+    };
+    let out = &base.out;
     if out.trajectory.len() < 3 {
         println!(
-            "the VO tracked only {} frames: nothing to evaluate",
+            "the baseline VO tracked only {} frames: nothing to plot",
             out.trajectory.len()
         );
         return Ok(());
     }
     let cfg = EvalConfig::default();
     let report = evaluate(&gt, &out.trajectory, &cfg)?;
-    println!(
-        "ATE (Sim3) {:.4} m over {:.2} m | completed: {} (tracked {}/{} frames, {} resets) | keyframes {} | {:.2} ms/frame median",
-        report.ate.rmse,
-        report.path_length,
-        if out.completed() { "yes" } else { "no" },
-        out.trajectory.len(),
-        seq.len(),
-        out.resets,
-        out.keyframes,
-        out.median_ms()
-    );
     let json = args.out_dir.join("eval.json");
     std::fs::write(&json, report.to_json()).map_err(|e| Error::io(&json, e))?;
     let png = args.out_dir.join("trajectory.png");
@@ -130,9 +231,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         "rlvo demo: VO vs ground truth",
     )?;
     println!(
-        "wrote {}, {}, {}, {}",
-        est_path.display(),
-        stats.display(),
+        "wrote {}/{{estimate*.tum, estimate*.stats.csv, ground_truth.tum}}, {}, {}",
+        args.out_dir.display(),
         json.display(),
         png.display()
     );

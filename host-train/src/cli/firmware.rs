@@ -20,7 +20,8 @@ pub struct FirmwareArgs {
     /// Use the built-in synthetic wall replay of N frames at 320x240 instead.
     #[arg(long, value_name = "N")]
     pub synthetic: Option<u32>,
-    /// Agent weight blob (f32).
+    /// Agent weight blob (f32 or int8, from its header; e.g.
+    /// `models/agent_vo_kitti_int8.postcard`).
     #[arg(long, conflicts_with = "random_policy")]
     pub blob: Option<PathBuf>,
     /// Use an untrained, randomly initialised policy with this seed instead.
@@ -70,10 +71,15 @@ pub fn run(args: &FirmwareArgs) -> Result<()> {
         write(&dir.join("policy.blob"), &blob)?;
     }
     let source = args.replay.clone().unwrap_or_else(|| "synthetic".into());
+    let kind = match firmware_sim::firmware::blob_quantisation(&blob) {
+        Ok(agent_core::Quantisation::Int8) => "int8",
+        Ok(agent_core::Quantisation::F32) => "f32",
+        Err(_) => "invalid",
+    };
     let run = run_host(&replay, &blob, Config::default()).map_err(replay_error(source))?;
     let cam = run.header.camera;
     println!(
-        "replay: {}x{}, {} frames; blob {} bytes",
+        "replay: {}x{}, {} frames; blob {} bytes ({kind})",
         cam.width,
         cam.height,
         run.header.frame_count,

@@ -9,6 +9,7 @@ use clap::Args;
 use serde::Serialize;
 use vo_core::{Config, InitMode, KeyframeHeuristic};
 
+use crate::agent_policy::{from_policy_arg, PolicyChoice};
 use crate::dataset::{Format, Sequence};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
@@ -36,8 +37,10 @@ pub struct RunArgs {
     /// Threads for the sequences of a suite (default: all cores).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Decision policy: heuristic-svo, heuristic-dso, always, never (with
-    /// `--suite`, a comma-separated list compares them).
+    /// Decision policy: heuristic-svo, heuristic-dso, always, never, or the
+    /// path of an agent blob (f32 or int8, e.g.
+    /// `models/agent_vo_kitti_int8.postcard`); with `--suite`, a
+    /// comma-separated list compares them.
     #[arg(long, default_value = "heuristic-svo")]
     pub policy: String,
     /// TOML file of configuration overrides (`name = value`, top level or
@@ -117,9 +120,9 @@ pub fn config_and_policy(
         "never" => BuiltinPolicy::Never,
         other => {
             return Err(Error::InvalidArgument(format!(
-            "unknown policy `{other}` (heuristic-svo, heuristic-dso, always, never; agent blobs \
-                 plug in through runner::DecisionPolicy)"
-        )))
+                "unknown policy `{other}` (heuristic-svo, heuristic-dso, always, never, or an \
+                 agent blob path)"
+            )))
         }
     };
     cfg.init = match init {
@@ -145,13 +148,43 @@ pub fn config_and_policy(
     Ok((cfg, p))
 }
 
+/// The configuration and policy of a `--policy` that may also be an agent
+/// blob path (the agent decides agent steps; the SVO heuristic the others).
+pub fn config_and_choice(
+    policy: &str,
+    init: &str,
+    set: &[String],
+) -> Result<(Config, PolicyChoice)> {
+    match from_policy_arg(policy)? {
+        Some(agent) => {
+            let (cfg, _) = config_and_policy("heuristic-svo", init, set)?;
+            Ok((cfg, PolicyChoice::Agent(agent)))
+        }
+        None => {
+            let (cfg, p) = config_and_policy(policy, init, set)?;
+            Ok((cfg, PolicyChoice::Builtin(p)))
+        }
+    }
+}
+
+/// A file-name-safe label of a `--policy` value (a blob's file stem).
+pub fn policy_label(policy: &str) -> String {
+    let path = Path::new(policy);
+    if policy.contains(['/', '\\', '.']) {
+        if let Some(stem) = path.file_stem() {
+            return stem.to_string_lossy().into_owned();
+        }
+    }
+    policy.to_string()
+}
+
 /// Run `rlvo run`.
 pub fn run(args: &RunArgs) -> Result<()> {
     let set = overrides(args.config.as_deref(), &args.set)?;
     let (Some(dataset), None) = (&args.dataset, &args.suite) else {
         return run_suite(args, &set);
     };
-    let (cfg, mut policy) = config_and_policy(&args.policy, &args.init, &set)?;
+    let (cfg, mut policy) = config_and_choice(&args.policy, &args.init, &set)?;
     let seq = Sequence::open(dataset, args.format)?;
     println!(
         "run: {} ({:?}, {} frames, {}x{}), policy {}",
@@ -176,6 +209,14 @@ pub fn run(args: &RunArgs) -> Result<()> {
         args.out.display(),
         stats.display()
     );
+    if let PolicyChoice::Agent(a) = &policy {
+        println!(
+            "agent ({}): {} decisions, {:.1} us/decision",
+            a.kind(),
+            a.steps,
+            a.mean_decide_us()
+        );
+    }
     if seq.has_ground_truth() && out.trajectory.len() >= 3 {
         let report = evaluate(
             &seq.ground_truth_trajectory(),
@@ -231,7 +272,7 @@ fn run_suite(args: &RunArgs, set: &[String]) -> Result<()> {
     // check every choice before rendering anything
     let choices = policies
         .iter()
-        .map(|p| config_and_policy(p, &args.init, set))
+        .map(|p| config_and_choice(p, &args.init, set))
         .collect::<Result<Vec<_>>>()?;
     let items = suite
         .specs(&args.data)?
@@ -269,8 +310,9 @@ fn run_suite(args: &RunArgs, set: &[String]) -> Result<()> {
         policies: Vec::new(),
     };
     for (name, (cfg, policy)) in policies.iter().zip(&choices) {
+        let name = policy_label(name);
         let runs = run_all(&items, *cfg, policy, args.max_frames, Some(jobs), true)?;
-        let dir = args.out.join(name);
+        let dir = args.out.join(&name);
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         for (r, out) in &runs {
             out.trajectory
@@ -288,7 +330,7 @@ fn run_suite(args: &RunArgs, set: &[String]) -> Result<()> {
             summary.line()
         );
         report.policies.push(PolicyResults {
-            policy: name.to_string(),
+            policy: name,
             summary,
             sequences,
         });

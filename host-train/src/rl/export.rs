@@ -1,11 +1,24 @@
-//! Export of a trained actor to an `agent-core` weight blob.
+//! Export of a trained actor to an `agent-core` weight blob: f32 straight
+//! from the checkpoint; int8 from that f32 blob (or a shipped one),
+//! calibrated on rollouts recorded with the f32 policy steering the VO over
+//! the training frames of the run's config. Every step is deterministic (VO,
+//! policy, calibration, encoding), so re-exporting gives identical bytes.
+
+use std::path::Path;
 
 use agent_core::blob::{encode_f32, F32_BLOB_MAX_LEN};
-use agent_core::{ActorParamsF32, Header, ModelF32, Normaliser, Provenance, Quantisation};
+use agent_core::int8::decode_int8;
+use agent_core::{
+    ActorParamsF32, Header, ModelF32, ModelInt8, Normaliser, Observation, Provenance, Quantisation,
+};
 
 use super::actor_params::ActorParams;
 use super::model::ActorCritic;
 use super::normalizer::{RunningNorm, NORM_CLIP, NORM_EPSILON};
+use super::train_config::{EnvKind, TrainConfig};
+use crate::agent_policy::{
+    agreement, decode_f32_model, int8_from_f32_blob, record_observations, AgentPolicy,
+};
 use crate::error::{Error, Result};
 
 /// FNV-1a 64 of `text` (the configuration hash stored in blobs).
@@ -117,18 +130,82 @@ pub fn export_checkpoint(
         config_hash: config_hash(&ckpt.config_toml),
         training_steps: state.env_steps,
     };
-    if int8 {
-        return Err(Error::Export(
-            "int8 export needs agent-core's int8 path (not merged yet)".into(),
-        ));
-    }
     let blob = f32_blob(&model, &norm, provenance)?;
+    let what = format!(
+        "iteration {}, {} env steps",
+        state.iteration, state.env_steps
+    );
+    if int8 {
+        // through the f32 blob, so checkpoint -> int8 and checkpoint -> f32
+        // -> `--blob` -> int8 give the same bytes
+        let config = TrainConfig::parse(&ckpt.config_toml, checkpoint)?;
+        return int8_export(&blob, &config, out, &what);
+    }
     super::checkpoint::write_atomic(out, &blob)?;
     Ok(format!(
-        "wrote {} ({} bytes, f32, iteration {}, {} env steps)",
+        "wrote {} ({} bytes, f32, {what})",
         out.display(),
-        blob.len(),
-        state.iteration,
-        state.env_steps
+        blob.len()
     ))
+}
+
+/// Recorded rollouts of a VO training config steered by `policy`: the
+/// agent observation of every agent step of a VO run over each training
+/// slice (`[vo] sequences` x `train_frames`, at the training resolution),
+/// and the same over the validation slices (held out from calibration).
+pub fn calibration_observations(
+    config: &TrainConfig,
+    policy: &mut AgentPolicy,
+) -> Result<(Vec<Observation>, Vec<Observation>)> {
+    if config.run.env != EnvKind::Vo {
+        return Err(Error::Export(format!(
+            "int8 calibration records VO observations: the training config has env {:?}, not vo",
+            config.run.env
+        )));
+    }
+    let (train, validation) = super::session::load_vo_pools(config)?;
+    let record = |pool: &[crate::rl::vo_env::Frames], policy: &mut AgentPolicy| {
+        let mut obs = Vec::new();
+        for frames in pool {
+            obs.extend(record_observations(frames, 0..frames.len(), policy, true)?);
+        }
+        Ok::<_, Error>(obs)
+    };
+    let calibration = record(&train, policy)?;
+    if calibration.is_empty() {
+        return Err(Error::Export(
+            "int8 calibration: the VO produced no agent step on the training frames".into(),
+        ));
+    }
+    let held_out = record(&validation, policy)?;
+    Ok((calibration, held_out))
+}
+
+/// int8 from the f32 blob `f32_bytes` (named `what`), calibrated on the
+/// rollouts of `config` steered by the f32 policy, written to `out`.
+fn int8_export(f32_bytes: &[u8], config: &TrainConfig, out: &Path, what: &str) -> Result<String> {
+    let mut policy = AgentPolicy::from_blob(f32_bytes, what)?;
+    let (calibration, held_out) = calibration_observations(config, &mut policy)?;
+    let (q, agree) = int8_from_f32_blob(f32_bytes, what, &calibration)?;
+    let f32_model = decode_f32_model(f32_bytes, what)?;
+    let mut q_model = Box::new(ModelInt8::zeroed());
+    decode_int8(&q, &mut q_model).map_err(|e| Error::Export(format!("re-reading int8: {e:?}")))?;
+    let held = agreement(&f32_model, &q_model, &held_out);
+    super::checkpoint::write_atomic(out, &q)?;
+    Ok(format!(
+        "wrote {} ({} bytes, int8 from {what}); calibrated on {} observations of the training \
+         frames: {agree}; held-out validation frames: {held}",
+        out.display(),
+        q.len(),
+        calibration.len(),
+    ))
+}
+
+/// Derive an int8 blob from the f32 blob at `blob`, calibrated on the
+/// training frames of the VO training config at `config`; returns a
+/// one-line description with the int8/f32 agreement.
+pub fn export_int8_from_blob(blob: &Path, config: &Path, out: &Path) -> Result<String> {
+    let bytes = std::fs::read(blob).map_err(|e| Error::io(blob, e))?;
+    let (cfg, _) = TrainConfig::load(config)?;
+    int8_export(&bytes, &cfg, out, &blob.display().to_string())
 }
