@@ -180,7 +180,21 @@ impl So3 {
 impl core::ops::Mul for So3 {
     type Output = So3;
     fn mul(self, rhs: So3) -> So3 {
-        So3 { q: self.q * rhs.q }
+        // nalgebra's unit-quaternion product does not renormalise: rounding
+        // drift compounds through chains such as the constant-velocity
+        // prediction `pose * (prev^-1 * pose)` (norm error grows ~2.4x per
+        // frame) until `act` is no longer a rotation, so renormalise here.
+        let c = (self.q * rhs.q).into_inner().coords;
+        let n2 = c.x * c.x + c.y * c.y + c.z * c.z + c.w * c.w;
+        let inv = 1.0 / libm::sqrt(n2);
+        So3 {
+            q: UnitQuaternion::new_unchecked(Quaternion::new(
+                c.w * inv,
+                c.x * inv,
+                c.y * inv,
+                c.z * inv,
+            )),
+        }
     }
 }
 
@@ -496,6 +510,30 @@ mod tests {
         let p = Vec3::new(0.3, 0.4, 0.5);
         assert!(((s * s.inverse()).transform(&p) - p).norm() < 1e-12);
         assert!((s.inverse().transform(&s.transform(&p)) - p).norm() < 1e-12);
+    }
+
+    #[test]
+    fn constant_velocity_chain_stays_a_rotation() {
+        // pose_{k+1} = pose_k * (pose_{k-1}^-1 * pose_k): without
+        // renormalisation the quaternion norm error grows ~2.4x per step and
+        // `act` stops being a rotation within ~40 steps (the old VO collapse)
+        let mut prev = Se3::new(So3::exp(&Vec3::new(0.01, 0.2, -0.03)), Vec3::zeros());
+        let mut pose = Se3::new(
+            So3::exp(&Vec3::new(0.012, 0.203, -0.031)),
+            Vec3::new(0.0, 0.0, 0.1),
+        );
+        for _ in 0..200 {
+            let next = pose * (prev.inverse() * pose);
+            prev = pose;
+            pose = next;
+        }
+        let q = pose.rotation.quaternion_xyzw();
+        let n2: f64 = q.iter().map(|v| v * v).sum();
+        assert!((n2 - 1.0).abs() < 1e-12, "norm^2 {n2}");
+        let v = Vec3::new(0.3, -0.2, 1.0);
+        let d = pose.rotation.act(&v) - pose.rotation.matrix() * v;
+        assert!(d.norm() < 1e-12);
+        assert!((pose.rotation.act(&v).norm() - v.norm()).abs() < 1e-12);
     }
 
     #[test]
