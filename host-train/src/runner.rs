@@ -66,6 +66,14 @@ pub struct FrameRow {
     pub tracked: u16,
     /// Landmark inliers of the pose optimisation.
     pub inliers: u16,
+    /// Landmarks in the map after the frame.
+    pub landmarks: u16,
+    /// Landmarks of the previous frame lost at this frame.
+    pub lost: u16,
+    /// Depth seeds promoted to landmarks.
+    pub promoted: u16,
+    /// Depth seeds dropped as inconsistent.
+    pub seeds_dropped: u16,
     /// VO processing time (ms, excluding image decoding).
     pub ms: f64,
 }
@@ -102,10 +110,10 @@ impl RunOutput {
     /// The per-frame statistics as CSV.
     pub fn stats_csv(&self) -> String {
         let mut s =
-            String::from("frame,timestamp,stage,keyframe,grid_cell_px,tracked,inliers,ms\n");
+            String::from("frame,timestamp,stage,keyframe,grid_cell_px,tracked,inliers,landmarks,lost,promoted,seeds_dropped,ms\n");
         for r in &self.rows {
             s += &format!(
-                "{},{:.6},{:?},{},{},{},{},{:.3}\n",
+                "{},{:.6},{:?},{},{},{},{},{},{},{},{},{:.3}\n",
                 r.frame,
                 r.timestamp,
                 r.stage,
@@ -113,6 +121,10 @@ impl RunOutput {
                 r.grid_cell_px,
                 r.tracked,
                 r.inliers,
+                r.landmarks,
+                r.lost,
+                r.promoted,
+                r.seeds_dropped,
                 r.ms
             );
         }
@@ -261,6 +273,10 @@ pub fn run_vo(
             grid_cell_px: r.grid_cell_px,
             tracked: r.tracked,
             inliers: r.inliers,
+            landmarks: r.map_stats[0] as u16,
+            lost: r.lost,
+            promoted: r.promoted,
+            seeds_dropped: r.seeds_dropped,
             ms,
         });
         out.resets += (r.stage == Stage::Lost) as usize;

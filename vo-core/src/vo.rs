@@ -1690,13 +1690,33 @@ mod diagnose {
                     let ge = t_cw.inverse();
                     if k == 52 {
                         let q = vo.st.pose.rotation.quaternion_xyzw();
-                        std::eprintln!("    est q {:?} norm {}", q, q.iter().map(|v| v * v).sum::<f64>());
+                        std::eprintln!(
+                            "    est q {:?} norm {}",
+                            q,
+                            q.iter().map(|v| v * v).sum::<f64>()
+                        );
                         let v = Vec3::new(0.3, -0.2, 1.0);
-                        std::eprintln!("    act {:?} matrix {:?}", vo.st.pose.rotation.act(&v).as_slice(), (vo.st.pose.rotation.matrix() * v).as_slice());
-                        for f in vo.st.features.iter().filter(|f| f.kind == Kind::Landmark).take(8) {
+                        std::eprintln!(
+                            "    act {:?} matrix {:?}",
+                            vo.st.pose.rotation.act(&v).as_slice(),
+                            (vo.st.pose.rotation.matrix() * v).as_slice()
+                        );
+                        for f in vo
+                            .st
+                            .features
+                            .iter()
+                            .filter(|f| f.kind == Kind::Landmark)
+                            .take(8)
+                        {
                             let a = cam.project(&t_cw.transform(&f.point));
                             let b = cam.project(&vo.st.pose.inverse().transform(&f.point));
-                            std::eprintln!("    lm px {:?} gt-proj {:?} est-proj {:?} point {:?}", f.px.as_slice(), a.map(|v| (v.x, v.y)), b.map(|v| (v.x, v.y)), f.point.as_slice());
+                            std::eprintln!(
+                                "    lm px {:?} gt-proj {:?} est-proj {:?} point {:?}",
+                                f.px.as_slice(),
+                                a.map(|v| (v.x, v.y)),
+                                b.map(|v| (v.x, v.y)),
+                                f.point.as_slice()
+                            );
                         }
                     }
                     std::eprintln!(
