@@ -134,7 +134,7 @@ impl Default for Config {
             klt_anchor_px: 2.0,
             motion_prior: true,
             huber_px: 1.5,
-            outlier_px: 3.0,
+            outlier_px: 5.0,
             pose_iterations: 10,
             min_tracked: 40,
             max_lost: 80,

@@ -76,19 +76,49 @@ pub struct Corner {
 /// FAST-9 score of pixel `(x, y)`: 0 when it is not a corner. The pixel must
 /// lie at least 3 pixels inside the image (else 0).
 pub fn fast_score(level: &Level, x: usize, y: usize, threshold: u8) -> u16 {
-    if x < 3 || y < 3 || x + 3 >= level.width() || y + 3 >= level.height() {
+    if y < 3 {
+        return 0;
+    }
+    match window(level, y) {
+        Some(rows) => score_in_window(&rows, x, threshold),
+        None => 0,
+    }
+}
+
+/// The seven rows `y - 3 ..= y + 3` around row `y`.
+fn window<'a>(level: &Level<'a>, y: usize) -> Option<[&'a [u8]; 7]> {
+    let y0 = y.checked_sub(3)?;
+    let mut rows: [&[u8]; 7] = [&[]; 7];
+    for (k, r) in rows.iter_mut().enumerate() {
+        *r = level.row(y0 + k)?;
+    }
+    Some(rows)
+}
+
+/// FAST-9 score of column `x` of the centre row of `rows` (see [`window`]).
+/// Row slices are fetched once per image row: per-pixel `Level::pixel`
+/// calls dominated keyframe time.
+fn score_in_window(rows: &[&[u8]; 7], x: usize, threshold: u8) -> u16 {
+    let w = rows[3].len();
+    if x < 3 || x + 3 >= w {
         return 0;
     }
     let px = |dx: i32, dy: i32| -> i32 {
-        level
-            .pixel((x as i32 + dx) as usize, (y as i32 + dy) as usize)
+        rows[(dy + 3) as usize]
+            .get((x as i32 + dx) as usize)
+            .copied()
             .unwrap_or(0) as i32
     };
     let c = px(0, 0);
     let t = threshold as i32;
     let (hi, lo) = (c + t, c - t);
-    // quick rejection: a 9-arc covers at least two of the four compass points
-    let compass = [px(0, -3), px(3, 0), px(0, 3), px(-3, 0)];
+    // a 9-arc holds one of any two circle pixels 8 apart: top or bottom first
+    let (top, bottom) = (px(0, -3), px(0, 3));
+    if (top <= hi && top >= lo) && (bottom <= hi && bottom >= lo) {
+        return 0;
+    }
+    // then it covers at least two of the four compass points
+    let compass = [top, px(3, 0), bottom, px(-3, 0)];
     let nb = compass.iter().filter(|&&v| v > hi).count();
     let nd = compass.iter().filter(|&&v| v < lo).count();
     if nb < 2 && nd < 2 {
@@ -167,8 +197,35 @@ pub fn detect_grid(
             let (sw, sh) = (x1 - x0 + 2, y1 - y0 + 2);
             let mut any = false;
             for j in 0..sh {
+                let Some(rows) = window(level, y0 + j - 1) else {
+                    for i in 0..sw {
+                        if let Some(slot) = scores.get_mut(j * SIDE + i) {
+                            *slot = 0;
+                        }
+                    }
+                    continue;
+                };
+                // vectorisable pre-test over the row (top/bottom circle
+                // pixels, as in `score_in_window`): most pixels stop here
+                let xa = x0 - 1;
+                let mut cand = [false; SIDE];
+                if let (Some(t), Some(c), Some(b)) = (
+                    rows[0].get(xa..xa + sw),
+                    rows[3].get(xa..xa + sw),
+                    rows[6].get(xa..xa + sw),
+                ) {
+                    let th = threshold as i16;
+                    for (((f, &t), &c), &b) in cand.iter_mut().zip(t).zip(c).zip(b) {
+                        let (dt, db) = (t as i16 - c as i16, b as i16 - c as i16);
+                        *f = dt > th || dt < -th || db > th || db < -th;
+                    }
+                }
                 for i in 0..sw {
-                    let s = fast_score(level, x0 + i - 1, y0 + j - 1, threshold);
+                    let s = if cand.get(i).copied().unwrap_or(false) {
+                        score_in_window(&rows, x0 + i - 1, threshold)
+                    } else {
+                        0
+                    };
                     any |= s > 0 && i > 0 && j > 0 && i + 1 < sw && j + 1 < sh;
                     if let Some(slot) = scores.get_mut(j * SIDE + i) {
                         *slot = s;

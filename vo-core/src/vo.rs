@@ -80,6 +80,9 @@ struct Feature {
     px: Vec2,
     /// Position at the last keyframe (or at creation): disparity reference.
     px_ref: Vec2,
+    /// Position in the frame before the last processed one (for re-tracking
+    /// an outlier from the optimised pose).
+    px_prev: Vec2,
     /// World position of a landmark.
     point: Vec3,
     seed: Seed,
@@ -97,6 +100,7 @@ impl Feature {
             kind,
             px,
             px_ref: px,
+            px_prev: px,
             point: Vec3::zeros(),
             seed,
             obs: [Obs::default(); MAX_OBS],
@@ -711,6 +715,7 @@ impl<const K: usize> State<K> {
             if !cam.is_in_image(&pred_px, -20.0) {
                 return false;
             }
+            f.px_prev = f.px;
             match f.track(prev, cur, pred_px, top, &klt, maxr, anchor) {
                 Some(r) => {
                     res_sum += r as f64;
@@ -761,7 +766,7 @@ impl<const K: usize> State<K> {
                 e[9 * n / 10]
             );
         }
-        let t_c_w = optimize_pose(
+        let mut t_c_w = optimize_pose(
             &cam,
             &t_c_w_pred,
             &self.pts[..n],
@@ -771,6 +776,53 @@ impl<const K: usize> State<K> {
             self.cfg.pose_iterations as u32,
         )?;
         let outlier = self.cfg.outlier_px;
+        // Second chance for the outliers: a poor prediction sends KLT into the
+        // wrong minimum on repetitive texture, so track them again from their
+        // projection under the optimised pose, then re-optimise once.
+        let mut retracked = 0usize;
+        for f in self
+            .features
+            .iter_mut()
+            .filter(|f| f.kind == Kind::Landmark)
+        {
+            if reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier) {
+                continue;
+            }
+            let Some(pp) = cam.project(&t_c_w.transform(&f.point)) else {
+                continue;
+            };
+            let (px, patch, has_patch) = (f.px, f.patch, f.has_patch);
+            f.px = f.px_prev;
+            let ok = f.track(prev, cur, pp, top, &klt, maxr, anchor).is_some()
+                && reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier);
+            if ok {
+                retracked += 1;
+            } else {
+                f.px = px;
+                f.patch = patch;
+                f.has_patch = has_patch;
+            }
+        }
+        if retracked > 0 {
+            let mut m = 0usize;
+            for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
+                self.pts[m] = f.point;
+                self.pxs[m] = f.px;
+                m += 1;
+            }
+            if let Some(t) = optimize_pose(
+                &cam,
+                &t_c_w,
+                &self.pts[..m],
+                &self.pxs[..m],
+                self.cfg.huber_px,
+                self.cfg.outlier_px,
+                self.cfg.pose_iterations as u32,
+            ) {
+                t_c_w = t;
+            }
+        }
+        crate::trace!("  re-tracked {} outliers", retracked);
         self.features.retain(|f| {
             f.kind != Kind::Landmark
                 || reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier)
