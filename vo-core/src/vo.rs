@@ -32,6 +32,8 @@ use crate::pyramid::{
     build_pyramid, levels, pyramid_bytes, to_level, Level, LEVELS, MAX_HEIGHT, MAX_WIDTH, MIN_SIDE,
 };
 use crate::report::{FrameReport, Keypoint, Stage, DEFAULT_KEYPOINTS, MAP_STATS, MAX_INV_DEPTH};
+use crate::rng::Rng;
+use crate::twoview::{two_view_init, TwoViewConfig};
 
 /// Capacity of tracked features (landmarks plus depth seeds).
 pub const MAX_FEATURES: usize = 400;
@@ -47,6 +49,8 @@ pub const RELOC_FEATURES: usize = 80;
 const RELOC_LEVELS: usize = 3;
 /// Squared KLT convergence step (pixels^2).
 const KLT_MIN_UPDATE_SQ: f32 = 0.03 * 0.03;
+/// Seed of the two-view RANSAC generator.
+const RANSAC_SEED: u64 = 0x5EED_2D1E;
 
 /// Bytes of image storage the VO needs for a `width x height` camera (two
 /// pyramids: current and previous frame).
@@ -249,6 +253,11 @@ struct State<const K: usize> {
     pts: [Vec3; MAX_FEATURES],
     pxs: [Vec2; MAX_FEATURES],
     vals: [f64; MAX_FEATURES],
+    /// Bearings of the initialisation tracks (own two-view initialisation).
+    bear_a: [Vec3; MAX_FEATURES],
+    bear_b: [Vec3; MAX_FEATURES],
+    /// RANSAC's generator: seeded once, so runs are reproducible.
+    rng: Rng,
 }
 
 /// The monocular VO. `S` is the image storage (at least
@@ -345,6 +354,9 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
                 pts: [Vec3::zeros(); MAX_FEATURES],
                 pxs: [Vec2::zeros(); MAX_FEATURES],
                 vals: [0.0; MAX_FEATURES],
+                bear_a: [Vec3::zeros(); MAX_FEATURES],
+                bear_b: [Vec3::zeros(); MAX_FEATURES],
+                rng: Rng::new(RANSAC_SEED),
             },
         })
     }
@@ -565,19 +577,16 @@ impl<const K: usize> State<K> {
         gt: Option<&Se3>,
         grid_px: u16,
     ) -> Result<bool, Error> {
-        if self.cfg.init == InitMode::GroundTruth && gt.is_none() {
+        let own = self.cfg.init == InitMode::TwoView;
+        if !own && gt.is_none() {
             return Err(Error::MissingGroundTruth);
         }
-        if self.cfg.init == InitMode::TwoView {
-            // own two-view initialisation arrives with the two-view estimators
-            return Err(Error::InvalidConfig);
-        }
-        let (Some(prev), Some(gt0), Some(gt)) = (prev, self.init_gt, gt) else {
+        let Some(prev) = prev else {
             self.start_init(cur, gt, grid_px);
             return Ok(false);
         };
-        if self.features.is_empty() {
-            self.start_init(cur, Some(gt), grid_px);
+        if self.features.is_empty() || (!own && self.init_gt.is_none()) {
+            self.start_init(cur, gt, grid_px);
             return Ok(false);
         }
         let klt = self.klt();
@@ -592,7 +601,7 @@ impl<const K: usize> State<K> {
         if self.features.len() < self.cfg.init_min_features as usize
             || self.init_frames > self.cfg.init_max_frames as u32
         {
-            self.start_init(cur, Some(gt), grid_px);
+            self.start_init(cur, gt, grid_px);
             return Ok(false);
         }
         let n = self.features.len();
@@ -603,33 +612,21 @@ impl<const K: usize> State<K> {
         if disparity < self.cfg.init_min_disparity_px {
             return Ok(false);
         }
-        let t_0k = gt0.inverse() * *gt;
-        if !(t_0k.translation.norm() > 1e-9) {
-            return Ok(false);
-        }
-        let t_k0 = t_0k.inverse();
-        // triangulate with the ground-truth relative pose
         let mut ok = [false; MAX_FEATURES];
-        let mut n_ok = 0usize;
-        for (i, f) in self.features.iter().enumerate() {
-            let (Some(f0), Some(fk)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
-            else {
-                continue;
-            };
-            let Some(d) = depth_from_triangulation(&t_0k, &f0, &fk) else {
-                continue;
-            };
-            let p0 = f0 * d;
-            let parallax = f0.dot(&t_0k.rotation.act(&fk)).clamp(-1.0, 1.0);
-            let err = reprojection_error(&self.cam, &t_k0, &p0, &f.px).unwrap_or(f64::MAX);
-            // the error bound scales with the metric baseline: keep it in pixels
-            if err < 2.0 && libm::acos(parallax) > 0.2f64.to_radians() {
-                self.pts[i] = p0;
-                self.vals[n_ok] = p0.z;
-                ok[i] = true;
-                n_ok += 1;
+        let (t_0k, n_ok) = if own {
+            match self.two_view(n, &mut ok) {
+                Some(r) => r,
+                None => return Ok(false),
             }
-        }
+        } else {
+            let (Some(gt0), Some(gt)) = (self.init_gt, gt) else {
+                return Ok(false);
+            };
+            match self.triangulate_with(&(gt0.inverse() * *gt), n, &mut ok) {
+                Some(r) => r,
+                None => return Ok(false),
+            }
+        };
         if n_ok < self.cfg.init_min_features as usize {
             return Ok(false);
         }
@@ -676,6 +673,98 @@ impl<const K: usize> State<K> {
         self.finish_keyframe(cur, grid_px);
         self.init_gt = None;
         Ok(true)
+    }
+
+    /// Triangulate the initialisation tracks with the relative pose `t_0k`
+    /// (first frame -> current, from ground truth): points in the first
+    /// frame into `pts`, their depths into `vals`, `ok` marks the good ones.
+    fn triangulate_with(
+        &mut self,
+        t_0k: &Se3,
+        n: usize,
+        ok: &mut [bool; MAX_FEATURES],
+    ) -> Option<(Se3, usize)> {
+        if !(t_0k.translation.norm() > 1e-9) {
+            return None;
+        }
+        let t_k0 = t_0k.inverse();
+        let mut n_ok = 0usize;
+        for (i, f) in self.features.iter().enumerate().take(n) {
+            let (Some(f0), Some(fk)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
+            else {
+                continue;
+            };
+            let Some(d) = depth_from_triangulation(t_0k, &f0, &fk) else {
+                continue;
+            };
+            let p0 = f0 * d;
+            let parallax = f0.dot(&t_0k.rotation.act(&fk)).clamp(-1.0, 1.0);
+            let err = reprojection_error(&self.cam, &t_k0, &p0, &f.px).unwrap_or(f64::MAX);
+            // the error bound scales with the metric baseline: keep it in pixels
+            if err < 2.0 && libm::acos(parallax) > 0.2f64.to_radians() {
+                if let (Some(p), Some(v), Some(o)) =
+                    (self.pts.get_mut(i), self.vals.get_mut(n_ok), ok.get_mut(i))
+                {
+                    *p = p0;
+                    *v = p0.z;
+                    *o = true;
+                    n_ok += 1;
+                }
+            }
+        }
+        Some((*t_0k, n_ok))
+    }
+
+    /// Own initialisation: essential matrix or homography (GRIC) with RANSAC
+    /// on the initialisation tracks, then triangulation; the same outputs as
+    /// [`Self::triangulate_with`]. `None` while the views do not suffice
+    /// (too little parallax, ambiguous) — the caller waits for more frames.
+    fn two_view(&mut self, n: usize, ok: &mut [bool; MAX_FEATURES]) -> Option<(Se3, usize)> {
+        let mut m = 0usize;
+        for f in self.features.iter().take(n) {
+            let (Some(a), Some(b)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
+            else {
+                return None;
+            };
+            let (Some(sa), Some(sb)) = (self.bear_a.get_mut(m), self.bear_b.get_mut(m)) else {
+                return None;
+            };
+            *sa = a;
+            *sb = b;
+            m += 1;
+        }
+        let cfg = TwoViewConfig::from_pixel_sigma(self.cfg.seed_px_noise, self.cam.fx);
+        let mut mask = [false; MAX_FEATURES];
+        let r = two_view_init(
+            self.bear_a.get(..m)?,
+            self.bear_b.get(..m)?,
+            &cfg,
+            &mut self.rng,
+            mask.get_mut(..m)?,
+            self.pts.get_mut(..m)?,
+        )
+        .ok()?;
+        let mut n_ok = 0usize;
+        for i in 0..m {
+            let (Some(&inl), Some(p)) = (mask.get(i), self.pts.get(i)) else {
+                continue;
+            };
+            if inl && p.z > 0.0 {
+                if let (Some(v), Some(o)) = (self.vals.get_mut(n_ok), ok.get_mut(i)) {
+                    *v = p.z;
+                    *o = true;
+                    n_ok += 1;
+                }
+            }
+        }
+        crate::trace!(
+            "frame {} two-view {:?}: {} of {} triangulated",
+            self.frame,
+            r.model,
+            n_ok,
+            m
+        );
+        Some((r.pose_b_a.inverse(), n_ok))
     }
 
     // ------------------------------------------------------------ tracking
@@ -1454,6 +1543,45 @@ mod tests {
             .keypoints
             .iter()
             .any(|k| k.inv_depth > 0.0 && k.inv_depth <= MAX_INV_DEPTH));
+    }
+
+    #[test]
+    fn tracks_synthetic_room_with_own_init() {
+        let cfg = Config {
+            grid_cell_px: 20,
+            init: InitMode::TwoView,
+            ..Config::default()
+        };
+        let mut vo = new_vo(cfg);
+        // no ground truth at all: the two-view initialisation must not need
+        // it (it waits for ~1 degree of median parallax: ~30 frames here)
+        let cam = testscene::camera();
+        let (mut est, mut truth) = (std::vec::Vec::new(), std::vec::Vec::new());
+        let mut resets = 0;
+        for k in 0..120 {
+            let gt = testscene::pose(k, 0.08);
+            let img = testscene::render(&cam, &gt);
+            let view = ImageView::new(&img, 376, 240).unwrap();
+            let rep = vo
+                .process(view, k as f64 * 0.05, Decisions::HEURISTIC, None)
+                .unwrap();
+            resets += (rep.stage == Stage::Lost) as usize;
+            if rep.stage == Stage::Tracking {
+                est.push(rep.pose.translation);
+                truth.push(gt.translation);
+            }
+        }
+        assert_eq!(resets, 0);
+        assert!(est.len() >= 80, "tracked {}", est.len());
+        let e = ate(&Run {
+            est,
+            truth,
+            resets,
+            keyframes: 0,
+            poses: std::vec::Vec::new(),
+        });
+        std::eprintln!("synthetic room, own init: ATE {e:.4} m");
+        assert!(e < 0.03, "ATE {e}");
     }
 
     #[test]
