@@ -74,6 +74,10 @@ pub struct Config {
     pub structure_min_parallax_deg: f64,
     /// Initialisation: median feature disparity needed (pixels).
     pub init_min_disparity_px: f64,
+    /// Own (two-view) initialisation: median feature disparity needed
+    /// (pixels); larger than with ground truth because the relative pose
+    /// itself comes from these tracks.
+    pub two_view_min_disparity_px: f64,
     /// Initialisation: features needed.
     pub init_min_features: u16,
     /// Initialisation: give up waiting for disparity after this many frames
@@ -144,6 +148,7 @@ impl Default for Config {
             structure_iterations: 5,
             structure_min_parallax_deg: 3.0,
             init_min_disparity_px: 25.0,
+            two_view_min_disparity_px: 60.0,
             init_min_features: 60,
             init_max_frames: 60,
             seed_px_noise: 1.0,
@@ -200,6 +205,7 @@ impl Config {
             "structure_iterations" => self.structure_iterations = int::<u8>(value)?,
             "structure_min_parallax_deg" => self.structure_min_parallax_deg = value,
             "init_min_disparity_px" => self.init_min_disparity_px = value,
+            "two_view_min_disparity_px" => self.two_view_min_disparity_px = value,
             "init_min_features" => self.init_min_features = int::<u16>(value)?,
             "init_max_frames" => self.init_max_frames = int::<u16>(value)?,
             "seed_px_noise" => self.seed_px_noise = value,
@@ -245,6 +251,7 @@ impl Config {
         "max_keyframes",
         "structure_iterations",
         "init_min_disparity_px",
+        "two_view_min_disparity_px",
         "init_min_features",
         "init_max_frames",
         "seed_px_noise",
@@ -282,6 +289,7 @@ impl Config {
                 self.huber_px,
                 self.outlier_px,
                 self.init_min_disparity_px,
+                self.two_view_min_disparity_px,
                 self.structure_min_parallax_deg,
                 self.seed_px_noise,
                 self.seed_convergence_ratio,

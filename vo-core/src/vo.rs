@@ -609,7 +609,12 @@ impl<const K: usize> State<K> {
             *v = (f.px - f.px_ref).norm();
         }
         let disparity = median(&mut self.vals[..n]).unwrap_or(0.0);
-        if disparity < self.cfg.init_min_disparity_px {
+        let needed = if own {
+            self.cfg.two_view_min_disparity_px
+        } else {
+            self.cfg.init_min_disparity_px
+        };
+        if disparity < needed {
             return Ok(false);
         }
         let mut ok = [false; MAX_FEATURES];
