@@ -32,6 +32,8 @@ use crate::pyramid::{
     build_pyramid, levels, pyramid_bytes, to_level, Level, LEVELS, MAX_HEIGHT, MAX_WIDTH, MIN_SIDE,
 };
 use crate::report::{FrameReport, Keypoint, Stage, DEFAULT_KEYPOINTS, MAP_STATS, MAX_INV_DEPTH};
+use crate::rng::Rng;
+use crate::twoview::{two_view_init, TwoViewConfig};
 
 /// Capacity of tracked features (landmarks plus depth seeds).
 pub const MAX_FEATURES: usize = 400;
@@ -47,6 +49,8 @@ pub const RELOC_FEATURES: usize = 80;
 const RELOC_LEVELS: usize = 3;
 /// Squared KLT convergence step (pixels^2).
 const KLT_MIN_UPDATE_SQ: f32 = 0.03 * 0.03;
+/// Seed of the two-view RANSAC generator.
+const RANSAC_SEED: u64 = 0x5EED_2D1E;
 
 /// Bytes of image storage the VO needs for a `width x height` camera (two
 /// pyramids: current and previous frame).
@@ -80,6 +84,9 @@ struct Feature {
     px: Vec2,
     /// Position at the last keyframe (or at creation): disparity reference.
     px_ref: Vec2,
+    /// Position in the frame before the last processed one (for re-tracking
+    /// an outlier from the optimised pose).
+    px_prev: Vec2,
     /// World position of a landmark.
     point: Vec3,
     seed: Seed,
@@ -97,6 +104,7 @@ impl Feature {
             kind,
             px,
             px_ref: px,
+            px_prev: px,
             point: Vec3::zeros(),
             seed,
             obs: [Obs::default(); MAX_OBS],
@@ -245,6 +253,11 @@ struct State<const K: usize> {
     pts: [Vec3; MAX_FEATURES],
     pxs: [Vec2; MAX_FEATURES],
     vals: [f64; MAX_FEATURES],
+    /// Bearings of the initialisation tracks (own two-view initialisation).
+    bear_a: [Vec3; MAX_FEATURES],
+    bear_b: [Vec3; MAX_FEATURES],
+    /// RANSAC's generator: seeded once, so runs are reproducible.
+    rng: Rng,
 }
 
 /// The monocular VO. `S` is the image storage (at least
@@ -341,6 +354,9 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
                 pts: [Vec3::zeros(); MAX_FEATURES],
                 pxs: [Vec2::zeros(); MAX_FEATURES],
                 vals: [0.0; MAX_FEATURES],
+                bear_a: [Vec3::zeros(); MAX_FEATURES],
+                bear_b: [Vec3::zeros(); MAX_FEATURES],
+                rng: Rng::new(RANSAC_SEED),
             },
         })
     }
@@ -561,19 +577,16 @@ impl<const K: usize> State<K> {
         gt: Option<&Se3>,
         grid_px: u16,
     ) -> Result<bool, Error> {
-        if self.cfg.init == InitMode::GroundTruth && gt.is_none() {
+        let own = self.cfg.init == InitMode::TwoView;
+        if !own && gt.is_none() {
             return Err(Error::MissingGroundTruth);
         }
-        if self.cfg.init == InitMode::TwoView {
-            // own two-view initialisation arrives with the two-view estimators
-            return Err(Error::InvalidConfig);
-        }
-        let (Some(prev), Some(gt0), Some(gt)) = (prev, self.init_gt, gt) else {
+        let Some(prev) = prev else {
             self.start_init(cur, gt, grid_px);
             return Ok(false);
         };
-        if self.features.is_empty() {
-            self.start_init(cur, Some(gt), grid_px);
+        if self.features.is_empty() || (!own && self.init_gt.is_none()) {
+            self.start_init(cur, gt, grid_px);
             return Ok(false);
         }
         let klt = self.klt();
@@ -588,7 +601,7 @@ impl<const K: usize> State<K> {
         if self.features.len() < self.cfg.init_min_features as usize
             || self.init_frames > self.cfg.init_max_frames as u32
         {
-            self.start_init(cur, Some(gt), grid_px);
+            self.start_init(cur, gt, grid_px);
             return Ok(false);
         }
         let n = self.features.len();
@@ -596,36 +609,29 @@ impl<const K: usize> State<K> {
             *v = (f.px - f.px_ref).norm();
         }
         let disparity = median(&mut self.vals[..n]).unwrap_or(0.0);
-        if disparity < self.cfg.init_min_disparity_px {
+        let needed = if own {
+            self.cfg.two_view_min_disparity_px
+        } else {
+            self.cfg.init_min_disparity_px
+        };
+        if disparity < needed {
             return Ok(false);
         }
-        let t_0k = gt0.inverse() * *gt;
-        if !(t_0k.translation.norm() > 1e-9) {
-            return Ok(false);
-        }
-        let t_k0 = t_0k.inverse();
-        // triangulate with the ground-truth relative pose
         let mut ok = [false; MAX_FEATURES];
-        let mut n_ok = 0usize;
-        for (i, f) in self.features.iter().enumerate() {
-            let (Some(f0), Some(fk)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
-            else {
-                continue;
-            };
-            let Some(d) = depth_from_triangulation(&t_0k, &f0, &fk) else {
-                continue;
-            };
-            let p0 = f0 * d;
-            let parallax = f0.dot(&t_0k.rotation.act(&fk)).clamp(-1.0, 1.0);
-            let err = reprojection_error(&self.cam, &t_k0, &p0, &f.px).unwrap_or(f64::MAX);
-            // the error bound scales with the metric baseline: keep it in pixels
-            if err < 2.0 && libm::acos(parallax) > 0.2f64.to_radians() {
-                self.pts[i] = p0;
-                self.vals[n_ok] = p0.z;
-                ok[i] = true;
-                n_ok += 1;
+        let (t_0k, n_ok) = if own {
+            match self.two_view(n, &mut ok) {
+                Some(r) => r,
+                None => return Ok(false),
             }
-        }
+        } else {
+            let (Some(gt0), Some(gt)) = (self.init_gt, gt) else {
+                return Ok(false);
+            };
+            match self.triangulate_with(&(gt0.inverse() * *gt), n, &mut ok) {
+                Some(r) => r,
+                None => return Ok(false),
+            }
+        };
         if n_ok < self.cfg.init_min_features as usize {
             return Ok(false);
         }
@@ -674,6 +680,98 @@ impl<const K: usize> State<K> {
         Ok(true)
     }
 
+    /// Triangulate the initialisation tracks with the relative pose `t_0k`
+    /// (first frame -> current, from ground truth): points in the first
+    /// frame into `pts`, their depths into `vals`, `ok` marks the good ones.
+    fn triangulate_with(
+        &mut self,
+        t_0k: &Se3,
+        n: usize,
+        ok: &mut [bool; MAX_FEATURES],
+    ) -> Option<(Se3, usize)> {
+        if !(t_0k.translation.norm() > 1e-9) {
+            return None;
+        }
+        let t_k0 = t_0k.inverse();
+        let mut n_ok = 0usize;
+        for (i, f) in self.features.iter().enumerate().take(n) {
+            let (Some(f0), Some(fk)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
+            else {
+                continue;
+            };
+            let Some(d) = depth_from_triangulation(t_0k, &f0, &fk) else {
+                continue;
+            };
+            let p0 = f0 * d;
+            let parallax = f0.dot(&t_0k.rotation.act(&fk)).clamp(-1.0, 1.0);
+            let err = reprojection_error(&self.cam, &t_k0, &p0, &f.px).unwrap_or(f64::MAX);
+            // the error bound scales with the metric baseline: keep it in pixels
+            if err < 2.0 && libm::acos(parallax) > 0.2f64.to_radians() {
+                if let (Some(p), Some(v), Some(o)) =
+                    (self.pts.get_mut(i), self.vals.get_mut(n_ok), ok.get_mut(i))
+                {
+                    *p = p0;
+                    *v = p0.z;
+                    *o = true;
+                    n_ok += 1;
+                }
+            }
+        }
+        Some((*t_0k, n_ok))
+    }
+
+    /// Own initialisation: essential matrix or homography (GRIC) with RANSAC
+    /// on the initialisation tracks, then triangulation; the same outputs as
+    /// [`Self::triangulate_with`]. `None` while the views do not suffice
+    /// (too little parallax, ambiguous) — the caller waits for more frames.
+    fn two_view(&mut self, n: usize, ok: &mut [bool; MAX_FEATURES]) -> Option<(Se3, usize)> {
+        let mut m = 0usize;
+        for f in self.features.iter().take(n) {
+            let (Some(a), Some(b)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
+            else {
+                return None;
+            };
+            let (Some(sa), Some(sb)) = (self.bear_a.get_mut(m), self.bear_b.get_mut(m)) else {
+                return None;
+            };
+            *sa = a;
+            *sb = b;
+            m += 1;
+        }
+        let cfg = TwoViewConfig::from_pixel_sigma(self.cfg.seed_px_noise, self.cam.fx);
+        let mut mask = [false; MAX_FEATURES];
+        let r = two_view_init(
+            self.bear_a.get(..m)?,
+            self.bear_b.get(..m)?,
+            &cfg,
+            &mut self.rng,
+            mask.get_mut(..m)?,
+            self.pts.get_mut(..m)?,
+        )
+        .ok()?;
+        let mut n_ok = 0usize;
+        for i in 0..m {
+            let (Some(&inl), Some(p)) = (mask.get(i), self.pts.get(i)) else {
+                continue;
+            };
+            if inl && p.z > 0.0 {
+                if let (Some(v), Some(o)) = (self.vals.get_mut(n_ok), ok.get_mut(i)) {
+                    *v = p.z;
+                    *o = true;
+                    n_ok += 1;
+                }
+            }
+        }
+        crate::trace!(
+            "frame {} two-view {:?}: {} of {} triangulated",
+            self.frame,
+            r.model,
+            n_ok,
+            m
+        );
+        Some((r.pose_b_a.inverse(), n_ok))
+    }
+
     // ------------------------------------------------------------ tracking
 
     /// Track the frame; `None` on failure, else whether a keyframe was inserted.
@@ -711,6 +809,7 @@ impl<const K: usize> State<K> {
             if !cam.is_in_image(&pred_px, -20.0) {
                 return false;
             }
+            f.px_prev = f.px;
             match f.track(prev, cur, pred_px, top, &klt, maxr, anchor) {
                 Some(r) => {
                     res_sum += r as f64;
@@ -761,7 +860,7 @@ impl<const K: usize> State<K> {
                 e[9 * n / 10]
             );
         }
-        let t_c_w = optimize_pose(
+        let mut t_c_w = optimize_pose(
             &cam,
             &t_c_w_pred,
             &self.pts[..n],
@@ -771,6 +870,53 @@ impl<const K: usize> State<K> {
             self.cfg.pose_iterations as u32,
         )?;
         let outlier = self.cfg.outlier_px;
+        // Second chance for the outliers: a poor prediction sends KLT into the
+        // wrong minimum on repetitive texture, so track them again from their
+        // projection under the optimised pose, then re-optimise once.
+        let mut retracked = 0usize;
+        for f in self
+            .features
+            .iter_mut()
+            .filter(|f| f.kind == Kind::Landmark)
+        {
+            if reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier) {
+                continue;
+            }
+            let Some(pp) = cam.project(&t_c_w.transform(&f.point)) else {
+                continue;
+            };
+            let (px, patch, has_patch) = (f.px, f.patch, f.has_patch);
+            f.px = f.px_prev;
+            let ok = f.track(prev, cur, pp, top, &klt, maxr, anchor).is_some()
+                && reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier);
+            if ok {
+                retracked += 1;
+            } else {
+                f.px = px;
+                f.patch = patch;
+                f.has_patch = has_patch;
+            }
+        }
+        if retracked > 0 {
+            let mut m = 0usize;
+            for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
+                self.pts[m] = f.point;
+                self.pxs[m] = f.px;
+                m += 1;
+            }
+            if let Some(t) = optimize_pose(
+                &cam,
+                &t_c_w,
+                &self.pts[..m],
+                &self.pxs[..m],
+                self.cfg.huber_px,
+                self.cfg.outlier_px,
+                self.cfg.pose_iterations as u32,
+            ) {
+                t_c_w = t;
+            }
+        }
+        crate::trace!("  re-tracked {} outliers", retracked);
         self.features.retain(|f| {
             f.kind != Kind::Landmark
                 || reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier)
@@ -1378,9 +1524,10 @@ mod tests {
             ..Config::default()
         };
         let mut vo = new_vo(cfg);
-        let r = run(&mut vo, 60, 0.08, Decisions::HEURISTIC);
+        // 120 frames: the camera ends ~1 m before the back wall
+        let r = run(&mut vo, 120, 0.08, Decisions::HEURISTIC);
         assert_eq!(r.resets, 0);
-        assert!(r.est.len() >= 40, "tracked {}", r.est.len());
+        assert!(r.est.len() >= 105, "tracked {}", r.est.len());
         let e = ate(&r);
         std::eprintln!(
             "synthetic room: tracked {} ATE {e:.4} m keyframes {}",
@@ -1401,6 +1548,45 @@ mod tests {
             .keypoints
             .iter()
             .any(|k| k.inv_depth > 0.0 && k.inv_depth <= MAX_INV_DEPTH));
+    }
+
+    #[test]
+    fn tracks_synthetic_room_with_own_init() {
+        let cfg = Config {
+            grid_cell_px: 20,
+            init: InitMode::TwoView,
+            ..Config::default()
+        };
+        let mut vo = new_vo(cfg);
+        // no ground truth at all: the two-view initialisation must not need
+        // it (it waits for ~1 degree of median parallax: ~30 frames here)
+        let cam = testscene::camera();
+        let (mut est, mut truth) = (std::vec::Vec::new(), std::vec::Vec::new());
+        let mut resets = 0;
+        for k in 0..120 {
+            let gt = testscene::pose(k, 0.08);
+            let img = testscene::render(&cam, &gt);
+            let view = ImageView::new(&img, 376, 240).unwrap();
+            let rep = vo
+                .process(view, k as f64 * 0.05, Decisions::HEURISTIC, None)
+                .unwrap();
+            resets += (rep.stage == Stage::Lost) as usize;
+            if rep.stage == Stage::Tracking {
+                est.push(rep.pose.translation);
+                truth.push(gt.translation);
+            }
+        }
+        assert_eq!(resets, 0);
+        assert!(est.len() >= 80, "tracked {}", est.len());
+        let e = ate(&Run {
+            est,
+            truth,
+            resets,
+            keyframes: 0,
+            poses: std::vec::Vec::new(),
+        });
+        std::eprintln!("synthetic room, own init: ATE {e:.4} m");
+        assert!(e < 0.03, "ATE {e}");
     }
 
     #[test]
@@ -1637,6 +1823,7 @@ mod diagnose {
         );
         let mut gts: std::vec::Vec<Se3> = std::vec::Vec::new();
         let mut scale: Option<f64> = None;
+        let mut world: Option<usize> = None;
         for k in 0..frames {
             let gt = testscene::pose(k, speed);
             let img = testscene::render(&cam, &gt);
@@ -1648,10 +1835,15 @@ mod diagnose {
             gts.push(gt);
             if vo.st.stage != Stage::Tracking {
                 scale = None;
+                world = None;
+            } else if world.is_none() {
+                // the map's world frame is the first keyframe of this
+                // initialisation; later keyframes drop out of the window
+                world = vo.st.keyframes.first().map(|k| k.frame as usize);
             }
             if vo.st.stage == Stage::Tracking {
-                if let Some(k0) = vo.st.keyframes.first() {
-                    let g0 = gts[k0.frame as usize];
+                if let Some(f0) = world {
+                    let g0 = gts[f0];
                     let rel = g0.inverse() * gt;
                     let sc = vo.st.pose.translation.norm() / rel.translation.norm().max(1e-9);
                     if scale.is_none() {
@@ -1660,21 +1852,70 @@ mod diagnose {
                     let s = scale.unwrap();
                     let t_cw = Se3::new(rel.rotation, rel.translation * s).inverse();
                     let (mut ei, mut ep) = (std::vec::Vec::new(), std::vec::Vec::new());
+                    let (mut eig, mut epv) = (std::vec::Vec::new(), std::vec::Vec::new());
                     for f in vo.st.features.iter().filter(|f| f.kind == Kind::Landmark) {
                         let e = reprojection_error(&cam, &t_cw, &f.point, &f.px).unwrap_or(99.0);
                         let ev = reprojection_error(&cam, &vo.st.pose.inverse(), &f.point, &f.px)
                             .unwrap_or(99.0);
                         if f.seed.updates > 0 {
-                            ep.push(e)
+                            ep.push(e);
+                            epv.push(ev);
                         } else {
-                            ei.push(ev)
+                            ei.push(ev);
+                            eig.push(e);
                         }
                     }
                     ei.sort_by(|a, b| a.total_cmp(b));
                     ep.sort_by(|a, b| a.total_cmp(b));
+                    eig.sort_by(|a, b| a.total_cmp(b));
+                    epv.sort_by(|a, b| a.total_cmp(b));
                     let m = |v: &std::vec::Vec<f64>| v.get(v.len() / 2).copied().unwrap_or(-1.0);
                     let perr =
                         (vo.st.pose.inverse() * Se3::new(rel.rotation, rel.translation * s)).log();
+                    let ge = t_cw.inverse();
+                    if k == 52 {
+                        let q = vo.st.pose.rotation.quaternion_xyzw();
+                        std::eprintln!(
+                            "    est q {:?} norm {}",
+                            q,
+                            q.iter().map(|v| v * v).sum::<f64>()
+                        );
+                        let v = Vec3::new(0.3, -0.2, 1.0);
+                        std::eprintln!(
+                            "    act {:?} matrix {:?}",
+                            vo.st.pose.rotation.act(&v).as_slice(),
+                            (vo.st.pose.rotation.matrix() * v).as_slice()
+                        );
+                        for f in vo
+                            .st
+                            .features
+                            .iter()
+                            .filter(|f| f.kind == Kind::Landmark)
+                            .take(8)
+                        {
+                            let a = cam.project(&t_cw.transform(&f.point));
+                            let b = cam.project(&vo.st.pose.inverse().transform(&f.point));
+                            std::eprintln!(
+                                "    lm px {:?} gt-proj {:?} est-proj {:?} point {:?}",
+                                f.px.as_slice(),
+                                a.map(|v| (v.x, v.y)),
+                                b.map(|v| (v.x, v.y)),
+                                f.point.as_slice()
+                            );
+                        }
+                    }
+                    std::eprintln!(
+                        "   est t {:?} r {:?}\n   gt  t {:?} r {:?}",
+                        vo.st.pose.translation.as_slice(),
+                        vo.st.pose.rotation.log().as_slice(),
+                        ge.translation.as_slice(),
+                        ge.rotation.log().as_slice()
+                    );
+                    std::eprintln!(
+                        "   init-lm under gt {:.2}  promoted-lm under est {:.2}",
+                        m(&eig),
+                        m(&epv)
+                    );
                     std::eprintln!("   gt: scale now {:.3} init-lm {} med {:.2} promoted-lm {} med {:.2} pose err t {:.4} r {:.4}",
                         sc / s, ei.len(), m(&ei), ep.len(), m(&ep),
                         Vec3::new(perr[0], perr[1], perr[2]).norm(), Vec3::new(perr[3], perr[4], perr[5]).norm());
