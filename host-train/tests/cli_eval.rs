@@ -205,7 +205,7 @@ fn run_suite_tables_every_sequence_for_each_policy() {
         "--data",
         data.to_str().unwrap(),
         "--policy",
-        "heuristic-svo,never",
+        "heuristic-svo,never,../models/agent_vo_kitti_int8.postcard",
         "--max-frames",
         "30",
         "--out",
@@ -216,7 +216,9 @@ fn run_suite_tables_every_sequence_for_each_policy() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("suite.json")).unwrap()).unwrap();
     let policies = json["policies"].as_array().unwrap();
-    assert_eq!(policies.len(), 2);
+    assert_eq!(policies.len(), 3);
+    // an agent blob is a policy too, labelled by its file stem
+    assert_eq!(policies[2]["policy"], "agent_vo_kitti_int8");
     for p in policies {
         let seqs = p["sequences"].as_array().unwrap();
         assert_eq!(seqs.len(), 2);
