@@ -385,8 +385,8 @@ impl SynthSequence {
                     noise_seed,
                     &mut frame.image,
                 );
-                frame.depth.clear();
-                frame.depth.extend_from_slice(&frame.target.depth);
+                // the next render rewrites every depth, so lend it the old buffer
+                std::mem::swap(&mut frame.depth, &mut frame.target.depth);
             }
         }
         frame.index = i;

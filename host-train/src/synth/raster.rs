@@ -11,6 +11,7 @@
 use vo_core::{Camera, Se3, Vec3};
 
 use super::scene::{Quad, Scene};
+use super::texture::{fixed8, LOG2_SIZE};
 
 /// Nearest depth rendered (metres).
 pub const NEAR: f64 = 0.05;
@@ -218,6 +219,22 @@ impl Shader {
     }
 }
 
+/// Pixels per chunk of the span loops: short enough for stack scratch, long
+/// enough for the fixed-trip-count inner loops to vectorise.
+pub(crate) const CHUNK: usize = 32;
+
+/// `0.0, 1.0, ..., CHUNK - 1` as `f64`: pixel columns as `base + LANE[k]`
+/// (exact), so the loops need no integer-to-float conversion per pixel.
+const LANE: [f64; CHUNK] = {
+    let mut l = [0.0; CHUNK];
+    let mut k = 0;
+    while k < CHUNK {
+        l[k] = k as f64;
+        k += 1;
+    }
+    l
+};
+
 /// Depth-test the pixels a clipped quad covers, keeping the nearest id.
 #[inline(never)]
 fn visibility(cq: &ClippedQuad, sh: &Shader, id: u32, tgt: &mut RenderTarget) {
@@ -257,11 +274,17 @@ fn visibility(cq: &ClippedQuad, sh: &Shader, id: u32, tgt: &mut RenderTarget) {
         let span = row + i0..row + i1 as usize;
         let inv = &mut tgt.inv_depth[span.clone()];
         let ids = &mut tgt.ids[span];
-        for (k, (ip, idp)) in inv.iter_mut().zip(ids.iter_mut()).enumerate() {
-            let winv = (sh.w[0] * (i0 + k) as f64 + wrow) as f32;
-            if winv > *ip {
-                *ip = winv;
-                *idp = id;
+        let mut winv = [0f32; CHUNK];
+        for (c, (inv, ids)) in inv.chunks_mut(CHUNK).zip(ids.chunks_mut(CHUNK)).enumerate() {
+            let base = (i0 + c * CHUNK) as f64;
+            for (wv, lane) in winv.iter_mut().zip(LANE) {
+                *wv = (sh.w[0] * (base + lane) + wrow) as f32;
+            }
+            // selects, not branches: the loop vectorises
+            for ((ip, idp), &wv) in inv.iter_mut().zip(ids.iter_mut()).zip(&winv) {
+                let nearer = wv > *ip;
+                *ip = if nearer { wv } else { *ip };
+                *idp = if nearer { id } else { *idp };
             }
         }
     }
@@ -286,50 +309,172 @@ fn shade(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
             let id = ids[a];
             let b = ids[a..].iter().position(|&x| x != id).map_or(w, |n| a + n);
             let (rad, depth) = (&mut rad[a..b], &mut depth[a..b]);
-            let Some(sh) = shaders.get(id as usize) else {
-                rad.fill(background);
-                depth.fill(f32::INFINITY);
-                a = b;
-                continue;
-            };
-            let wrow = sh.w[1] * jf + sh.w[2];
-            let urow = sh.u[1] * jf + sh.u[2];
-            let vrow = sh.v[1] * jf + sh.v[2];
-            for (k, (rp, dp)) in rad.iter_mut().zip(depth.iter_mut()).enumerate() {
-                let i = (a + k) as f64;
-                let winv = sh.w[0] * i + wrow;
-                if winv.is_nan() || winv <= 0.0 {
-                    *dp = f32::INFINITY;
-                    *rp = background;
-                    continue;
+            match shaders.get(id as usize) {
+                Some(sh) => shade_run(sh, jf, a, background, rad, depth),
+                None => {
+                    rad.fill(background);
+                    depth.fill(f32::INFINITY);
                 }
-                let z = 1.0 / winv;
-                let su = sh.u[0] * i + urow;
-                let sv = sh.v[0] * i + vrow;
-                let tu = su * z - sh.cu;
-                let tv = sv * z - sh.cv;
-                // screen-space texel footprint: d(tu)/di = z (u_i - z su w_i), ...
-                let zs = z * z;
-                let dui = z * sh.u[0] - zs * su * sh.w[0];
-                let dvi = z * sh.v[0] - zs * sv * sh.w[0];
-                let duj = z * sh.u[1] - zs * su * sh.w[1];
-                let dvj = z * sh.v[1] - zs * sv * sh.w[1];
-                let rho2 = (dui * dui + dvi * dvi).max(duj * duj + dvj * dvj);
-                *dp = z as f32;
-                *rp = sh.texture.sample(tu, tv, mip_level(rho2)) * sh.gain + sh.bias;
             }
             a = b;
         }
     }
 }
 
-/// The mip level for a squared texel footprint `rho2`: `round(log2(rho))`,
-/// exactly, from the exponent bits alone (`rho2 = m 2^e`, `m` in `[1, 2)`).
+/// Shade the run of pixels `a..a + rad.len()` of row `jf` that all see
+/// `sh`. Per chunk, a vectorisable pass computes each pixel's exact
+/// ray-plane intersection (one divide), fixed-point texel coordinates and
+/// mip level; a second pass samples the texture. The arithmetic is the
+/// per-pixel formula's, operation for operation, so the result is
+/// bit-identical to it (test `chunked_shading_is_bit_identical_to_per_pixel`).
 #[inline(always)]
-fn mip_level(rho2: f64) -> usize {
-    if rho2.is_nan() || rho2 <= 1.0 {
-        return 0;
+fn shade_run(sh: &Shader, jf: f64, a: usize, background: f32, rad: &mut [f32], depth: &mut [f32]) {
+    let wrow = sh.w[1] * jf + sh.w[2];
+    let urow = sh.u[1] * jf + sh.u[2];
+    let vrow = sh.v[1] * jf + sh.v[2];
+    let mut fu = [0i32; CHUNK];
+    let mut fv = [0i32; CHUNK];
+    let mut level = [0u32; CHUNK];
+    let mut zs32 = [0f32; CHUNK];
+    // all ones where the pixel sees the surface (in front of the camera)
+    let mut ok = [0u32; CHUNK];
+    for (c, (rad, depth)) in rad
+        .chunks_mut(CHUNK)
+        .zip(depth.chunks_mut(CHUNK))
+        .enumerate()
+    {
+        let base = (a + c * CHUNK) as f64;
+        for k in 0..CHUNK {
+            let i = base + LANE[k];
+            let winv = sh.w[0] * i + wrow;
+            let z = 1.0 / winv;
+            let su = sh.u[0] * i + urow;
+            let sv = sh.v[0] * i + vrow;
+            let tu = su * z - sh.cu;
+            let tv = sv * z - sh.cv;
+            // screen-space texel footprint: d(tu)/di = z (u_i - z su w_i), ...
+            let zs = z * z;
+            let dui = z * sh.u[0] - zs * su * sh.w[0];
+            let dvi = z * sh.v[0] - zs * sv * sh.w[0];
+            let duj = z * sh.u[1] - zs * su * sh.w[1];
+            let dvj = z * sh.v[1] - zs * sv * sh.w[1];
+            let rho2 = (dui * dui + dvi * dvi).max(duj * duj + dvj * dvj);
+            fu[k] = fixed8(tu);
+            fv[k] = fixed8(tv);
+            level[k] = mip_level(rho2);
+            zs32[k] = z as f32;
+            ok[k] = if winv > 0.0 { u32::MAX } else { 0 };
+        }
+        let l = level[0];
+        let values = if level.iter().all(|&x| x == l) {
+            // the common case: one mip level for the whole chunk, so the
+            // texel addressing vectorises too
+            sh.texture.sample_chunk(&fu, &fv, l)
+        } else {
+            let mut v = [0f32; CHUNK];
+            for (k, v) in v.iter_mut().enumerate() {
+                *v = sh.texture.sample_fixed(fu[k], fv[k], level[k]);
+            }
+            v
+        };
+        // not ok: behind the camera or NaN (degenerate plane), nothing
+        // seen; bit selects so the loop vectorises
+        let (inf, bg) = (f32::INFINITY.to_bits(), background.to_bits());
+        for (k, (rp, dp)) in rad.iter_mut().zip(depth.iter_mut()).enumerate() {
+            let m = ok[k];
+            let v = values[k] * sh.gain + sh.bias;
+            *dp = f32::from_bits((zs32[k].to_bits() & m) | (inf & !m));
+            *rp = f32::from_bits((v.to_bits() & m) | (bg & !m));
+        }
     }
-    let e = ((rho2.to_bits() >> 52) & 0x7ff) as i64 - 1023;
-    ((e + 1) >> 1) as usize
+}
+
+/// The mip level for a squared texel footprint `rho2`: `round(log2(rho))`
+/// clamped to the coarsest level, exactly, from the exponent bits alone
+/// (`rho2 = m 2^e`, `m` in `[1, 2)`); 0 for `rho2 <= 1` and NaN. Written
+/// with 32-bit integer selects so it vectorises.
+#[inline(always)]
+fn mip_level(rho2: f64) -> u32 {
+    let biased = ((rho2.to_bits() >> 52) & 0x7ff) as u32;
+    // rho2 > 1 means biased >= 1023, so this never wraps where it is used
+    let l = (biased.wrapping_sub(1022) >> 1).min(LOG2_SIZE);
+    if rho2 > 1.0 {
+        l
+    } else {
+        0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{SynthSequence, SynthSpec, WorldFamily};
+
+    /// The straightforward per-pixel shader the chunked one replaced.
+    fn shade_per_pixel(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
+        let w = tgt.width;
+        for j in 0..tgt.height {
+            for i in 0..w {
+                let p = j * w + i;
+                let Some(sh) = tgt.ids.get(p).and_then(|&id| shaders.get(id as usize)) else {
+                    tgt.radiance[p] = background;
+                    tgt.depth[p] = f32::INFINITY;
+                    continue;
+                };
+                let (i, jf) = (i as f64, j as f64);
+                let winv = sh.w[0] * i + (sh.w[1] * jf + sh.w[2]);
+                if winv.is_nan() || winv <= 0.0 {
+                    tgt.radiance[p] = background;
+                    tgt.depth[p] = f32::INFINITY;
+                    continue;
+                }
+                let z = 1.0 / winv;
+                let su = sh.u[0] * i + (sh.u[1] * jf + sh.u[2]);
+                let sv = sh.v[0] * i + (sh.v[1] * jf + sh.v[2]);
+                let (tu, tv) = (su * z - sh.cu, sv * z - sh.cv);
+                let zs = z * z;
+                let dui = z * sh.u[0] - zs * su * sh.w[0];
+                let dvi = z * sh.v[0] - zs * sv * sh.w[0];
+                let duj = z * sh.u[1] - zs * su * sh.w[1];
+                let dvj = z * sh.v[1] - zs * sv * sh.w[1];
+                let rho2 = (dui * dui + dvi * dvi).max(duj * duj + dvj * dvj);
+                let level = if rho2.is_nan() || rho2 <= 1.0 {
+                    0
+                } else {
+                    let e = ((rho2.to_bits() >> 52) & 0x7ff) as i64 - 1023;
+                    ((e + 1) >> 1) as usize
+                };
+                tgt.depth[p] = z as f32;
+                tgt.radiance[p] = sh.texture.sample(tu, tv, level) * sh.gain + sh.bias;
+            }
+        }
+    }
+
+    #[test]
+    fn chunked_shading_is_bit_identical_to_per_pixel() {
+        let mut target = RenderTarget::default();
+        for world in WorldFamily::ALL {
+            let seq = SynthSequence::new(SynthSpec::new(world, 11).with_frames(40)).unwrap();
+            for i in [0, 17, 39] {
+                let pose = seq.poses()[i].inverse();
+                render(seq.scene(), seq.camera(), &pose, &mut target);
+                let (rad, depth) = (target.radiance.clone(), target.depth.clone());
+                let shaders = target.shaders.clone();
+                shade_per_pixel(&shaders, seq.scene().background, &mut target);
+                assert!(
+                    rad.iter()
+                        .zip(&target.radiance)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{world} frame {i}: radiance differs"
+                );
+                assert!(
+                    depth
+                        .iter()
+                        .zip(&target.depth)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{world} frame {i}: depth differs"
+                );
+            }
+        }
+    }
 }

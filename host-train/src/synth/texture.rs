@@ -9,11 +9,13 @@
 
 use std::sync::OnceLock;
 
+use super::raster::CHUNK;
 use super::rng::Rng;
 
 /// Side of every texture in the bank, texels.
 pub const TEXTURE_SIZE: usize = 512;
-const LOG2_SIZE: u32 = 9;
+/// `log2(TEXTURE_SIZE)`: also the coarsest (1x1) mip level.
+pub(crate) const LOG2_SIZE: u32 = 9;
 /// Variants baked per [`TextureKind`].
 pub const VARIANTS: usize = 8;
 
@@ -56,11 +58,16 @@ impl TextureKind {
     }
 }
 
+/// Storage of one texture: every mip level (4/3 of level 0) padded to a
+/// power of two, so a texel index masked by `DATA_LEN - 1` is provably in
+/// bounds (the compiler drops the per-sample bounds checks).
+const DATA_LEN: usize = 1 << (2 * LOG2_SIZE + 1);
+
 /// A square greyscale texture with its full mip chain.
 #[derive(Clone, Debug)]
 pub struct Texture {
-    /// All levels back to back, level 0 first.
-    data: Vec<u8>,
+    /// All levels back to back, level 0 first, zero padded to `DATA_LEN`.
+    data: Box<[u8; DATA_LEN]>,
     /// Start of each level in `data`.
     offsets: [usize; LOG2_SIZE as usize + 1],
 }
@@ -95,6 +102,12 @@ impl Texture {
             }
             size = half;
         }
+        data.resize(DATA_LEN, 0);
+        // the levels fill 4/3 of level 0 < DATA_LEN, so the length is exact
+        let data = data
+            .into_boxed_slice()
+            .try_into()
+            .expect("texture storage resized to DATA_LEN");
         Self { data, offsets }
     }
 
@@ -108,32 +121,84 @@ impl Texture {
     /// quantised to 1/256 of a texel.
     #[inline(always)]
     pub fn sample(&self, u: f64, v: f64, level: usize) -> f32 {
-        let level = level.min(LOG2_SIZE as usize);
+        self.sample_fixed(fixed8(u), fixed8(v), level.min(LOG2_SIZE as usize) as u32)
+    }
+
+    /// [`Texture::sample`] at fixed-point coordinates `round(256 u)`,
+    /// `round(256 v)` (from [`fixed8`]).
+    #[inline(always)]
+    pub fn sample_fixed(&self, fu: i32, fv: i32, level: u32) -> f32 {
+        let level = level.min(LOG2_SIZE);
         let size = TEXTURE_SIZE >> level;
         let mask = size - 1;
-        // 8 fractional bits of fixed point, rounded by the 1.5 * 2^52 trick
-        // (the low mantissa bits then hold the integer in two's complement:
-        // cheaper than a saturating cast); the arithmetic shift floors
-        // negative coordinates too and masking wraps, so even far-off or NaN
-        // coordinates index safely
-        let x = (fixed8(u) >> level) - 128;
-        let y = (fixed8(v) >> level) - 128;
+        // the arithmetic shift floors negative coordinates too and masking
+        // wraps, so even far-off or NaN coordinates index safely; wrapping
+        // i32 arithmetic keeps the low bits exact
+        let x = (fu >> level).wrapping_sub(128);
+        let y = (fv >> level).wrapping_sub(128);
         let ax = (x & 255) as f32 * (1.0 / 256.0);
         let ay = (y & 255) as f32 * (1.0 / 256.0);
         let x0 = (x >> 8) as usize & mask;
         let y0 = (y >> 8) as usize & mask;
         let x1 = (x0 + 1) & mask;
         let y1 = (y0 + 1) & mask;
-        let base = self.offsets[level];
-        let d = &self.data[base..base + size * size];
-        let (row0, row1) = (y0 * size, y1 * size);
-        let t00 = d[row0 + x0] as f32;
-        let t10 = d[row0 + x1] as f32;
-        let t01 = d[row1 + x0] as f32;
-        let t11 = d[row1 + x1] as f32;
+        let base = self.offsets[level as usize];
+        let (row0, row1) = (base + y0 * size, base + y1 * size);
+        let d = &*self.data;
+        let t00 = d[(row0 + x0) & (DATA_LEN - 1)] as f32;
+        let t10 = d[(row0 + x1) & (DATA_LEN - 1)] as f32;
+        let t01 = d[(row1 + x0) & (DATA_LEN - 1)] as f32;
+        let t11 = d[(row1 + x1) & (DATA_LEN - 1)] as f32;
         let top = t00 + (t10 - t00) * ax;
         let bot = t01 + (t11 - t01) * ax;
         top + (bot - top) * ay
+    }
+
+    /// [`Texture::sample_fixed`] of `CHUNK` pixels that share one mip level,
+    /// in passes that vectorise (addressing, then the loads, then the
+    /// lerps); the same arithmetic, so bit-identical per pixel.
+    #[inline(always)]
+    pub fn sample_chunk(&self, fu: &[i32; CHUNK], fv: &[i32; CHUNK], level: u32) -> [f32; CHUNK] {
+        // 32-bit addressing (DATA_LEN < 2^32): four lanes per SSE register
+        let level = level.min(LOG2_SIZE);
+        let size = (TEXTURE_SIZE >> level) as u32;
+        let mask = size - 1;
+        let base = self.offsets[level as usize] as u32;
+        let wrap = DATA_LEN as u32 - 1;
+        let mut ax = [0f32; CHUNK];
+        let mut ay = [0f32; CHUNK];
+        let mut idx = [[0u32; CHUNK]; 4];
+        for k in 0..CHUNK {
+            let x = (fu[k] >> level).wrapping_sub(128);
+            let y = (fv[k] >> level).wrapping_sub(128);
+            ax[k] = (x & 255) as f32 * (1.0 / 256.0);
+            ay[k] = (y & 255) as f32 * (1.0 / 256.0);
+            let x0 = (x >> 8) as u32 & mask;
+            let y0 = (y >> 8) as u32 & mask;
+            let x1 = (x0 + 1) & mask;
+            let y1 = (y0 + 1) & mask;
+            let (row0, row1) = (base + y0 * size, base + y1 * size);
+            idx[0][k] = (row0 + x0) & wrap;
+            idx[1][k] = (row0 + x1) & wrap;
+            idx[2][k] = (row1 + x0) & wrap;
+            idx[3][k] = (row1 + x1) & wrap;
+        }
+        let d = &*self.data;
+        let mut t = [[0u8; CHUNK]; 4];
+        for (t, idx) in t.iter_mut().zip(&idx) {
+            for (t, &i) in t.iter_mut().zip(idx) {
+                *t = d[i as usize & (DATA_LEN - 1)];
+            }
+        }
+        let mut out = [0f32; CHUNK];
+        for k in 0..CHUNK {
+            let (t00, t10) = (t[0][k] as f32, t[1][k] as f32);
+            let (t01, t11) = (t[2][k] as f32, t[3][k] as f32);
+            let top = t00 + (t10 - t00) * ax[k];
+            let bot = t01 + (t11 - t01) * ax[k];
+            out[k] = top + (bot - top) * ay[k];
+        }
+        out
     }
 
     /// The texel `(x, y)` of level 0 (wrapping).
@@ -149,11 +214,14 @@ impl Texture {
 }
 
 /// `round(x * 256)` as an integer, exact for `|x| < 2^23` texels and
-/// wrapping (never failing) beyond.
+/// wrapping (never failing) beyond: 8 fractional bits of fixed point,
+/// rounded by the 1.5 * 2^52 trick (the low mantissa bits then hold the
+/// integer in two's complement; cheaper than a saturating cast, and it
+/// vectorises).
 #[inline(always)]
-fn fixed8(x: f64) -> i64 {
+pub fn fixed8(x: f64) -> i32 {
     const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
-    ((x * 256.0 + MAGIC).to_bits() as u32 as i32) as i64
+    (x * 256.0 + MAGIC).to_bits() as u32 as i32
 }
 
 static BANK: [OnceLock<Texture>; TextureKind::ALL.len() * VARIANTS] =
