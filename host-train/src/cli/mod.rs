@@ -14,6 +14,8 @@ use clap::{Parser, Subcommand};
 #[cfg(feature = "train")]
 pub mod export;
 #[cfg(feature = "train")]
+pub mod rl_bench;
+#[cfg(feature = "train")]
 pub mod rl_eval;
 #[cfg(feature = "train")]
 pub mod train;
@@ -49,7 +51,7 @@ pub enum Command {
     RlEval(rl_eval::RlEvalArgs),
     /// Rollout throughput (env-steps/s) of a VO config with its breakdown.
     #[cfg(feature = "train")]
-    RlBench(rl_eval::RlBenchArgs),
+    RlBench(rl_bench::RlBenchArgs),
     /// Run the VO over a dataset (TUM trajectory + per-frame stats CSV) or
     /// over a synthetic evaluation suite (`--suite`: results table).
     Run(run::RunArgs),
@@ -78,7 +80,7 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         #[cfg(feature = "train")]
         Command::RlEval(args) => rl_eval::run_eval(args)?,
         #[cfg(feature = "train")]
-        Command::RlBench(args) => rl_eval::run_bench(args)?,
+        Command::RlBench(args) => rl_bench::run(args)?,
         Command::Run(a) => run::run(&a)?,
         Command::Firmware(a) => firmware::run(&a)?,
         Command::Record(a) => record::run(&a)?,

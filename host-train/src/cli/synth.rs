@@ -93,26 +93,35 @@ fn thread_cpu_seconds() -> Option<f64> {
 
 fn bench(frames: usize, seed: u64) -> Result<(), Error> {
     let mut frame = FrameBuffer::default();
-    for world in WorldFamily::ALL {
-        let seq = SynthSequence::new(SynthSpec::new(world, seed).with_frames(frames.max(1)))?;
-        // bake the textures first
-        seq.render(0, &mut frame)?;
-        let wall = std::time::Instant::now();
-        let cpu = thread_cpu_seconds();
-        for i in 0..seq.len() {
-            seq.render(i, &mut frame)?;
+    // full size, and the RL training resolution (half size)
+    for scale in [1.0, 0.5] {
+        let camera = crate::synth::tartanair_camera().scaled(scale);
+        for world in WorldFamily::ALL {
+            let spec = SynthSpec::new(world, seed)
+                .with_frames(frames.max(1))
+                .with_camera(camera);
+            let seq = SynthSequence::new(spec)?;
+            // bake the textures first
+            seq.render(0, &mut frame)?;
+            let wall = std::time::Instant::now();
+            let cpu = thread_cpu_seconds();
+            for i in 0..seq.len() {
+                seq.render(i, &mut frame)?;
+            }
+            let n = seq.len() as f64;
+            let wall_ms = wall.elapsed().as_secs_f64() * 1e3 / n;
+            let cpu_ms = match (cpu, thread_cpu_seconds()) {
+                (Some(a), Some(b)) => format!("{:.2}", (b - a) * 1e3 / n),
+                _ => "n/a".to_string(),
+            };
+            println!(
+                "{world:8} {} quads: {wall_ms:.2} ms/frame wall, {cpu_ms} ms/frame on CPU ({}x{}, {} frames)",
+                seq.scene().quads.len(),
+                camera.width,
+                camera.height,
+                seq.len()
+            );
         }
-        let n = seq.len() as f64;
-        let wall_ms = wall.elapsed().as_secs_f64() * 1e3 / n;
-        let cpu_ms = match (cpu, thread_cpu_seconds()) {
-            (Some(a), Some(b)) => format!("{:.2}", (b - a) * 1e3 / n),
-            _ => "n/a".to_string(),
-        };
-        println!(
-            "{world:8} {} quads: {wall_ms:.2} ms/frame wall, {cpu_ms} ms/frame on CPU (640x480, {} frames)",
-            seq.scene().quads.len(),
-            seq.len()
-        );
     }
     Ok(())
 }

@@ -10,6 +10,7 @@ pub mod normalizer;
 pub mod plot;
 pub mod reward;
 pub mod rng;
+pub mod synth_source;
 pub mod vo_env;
 pub mod vo_eval;
 

@@ -246,6 +246,12 @@ impl<E: Env> Trainer<E> {
         &self.envs
     }
 
+    /// Change the rollout length (benchmarks: an untimed warm-up rollout,
+    /// then a timed one over the same envs).
+    pub fn set_rollout_steps(&mut self, n_steps: usize) {
+        self.config.n_steps = n_steps.max(1);
+    }
+
     /// Learning rate of iteration `it` (linear decay over `iterations`).
     pub fn learning_rate(&self, it: usize) -> f64 {
         let frac = if self.config.iterations <= 1 {

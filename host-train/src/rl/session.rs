@@ -12,9 +12,10 @@ use super::env::Env;
 use super::keypoint_task::KeypointTask;
 use super::metrics::MetricsLog;
 use super::ppo::{IterationStats, Trainer};
+use super::synth_source::SynthEpisodes;
 use super::train_config::{EnvKind, TrainConfig};
-use super::vo_env::{Frames, VoEnv, VoEnvConfig};
-use super::vo_eval::evaluate;
+use super::vo_env::{Episode, Frames, Source, VoEnv, VoEnvConfig};
+use super::vo_eval::evaluate_episodes;
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
 use std::sync::Arc;
@@ -74,11 +75,11 @@ pub fn run(config_path: &Path, options: &SessionOptions) -> Result<SessionSummar
             train_envs(&config, &text, envs, &mut NoValidation, options)
         }
         EnvKind::Vo => {
-            let (train, validation) = load_vo_pools(&config)?;
+            let setup = vo_setup(&config)?;
             let envs = (0..n)
                 .map(|i| {
-                    VoEnv::new(
-                        train.clone(),
+                    VoEnv::from_source(
+                        setup.train.clone(),
                         config.vo.env.clone(),
                         vo_core::Config::default(),
                         seed.wrapping_mul(1000) + i as u64,
@@ -86,10 +87,7 @@ pub fn run(config_path: &Path, options: &SessionOptions) -> Result<SessionSummar
                 })
                 .collect();
             let mut validator = VoValidator {
-                clips: (0..validation.len())
-                    .map(|i| (i, 0, validation[i].len()))
-                    .collect(),
-                pool: validation,
+                episodes: setup.validation,
                 env: config.vo.env.clone(),
             };
             train_envs(&config, &text, envs, &mut validator, options)
@@ -130,24 +128,59 @@ pub fn load_vo_pools(config: &TrainConfig) -> Result<(Pool, Pool)> {
     Ok((Arc::new(train), Arc::new(validation)))
 }
 
-/// Validation on held-out VO clips with the greedy policy: mean ATE.
+/// The VO env's episode sources of a `[vo]` section.
+pub struct VoSetup {
+    /// Where training episodes come from.
+    pub train: Source,
+    /// Held-out validation episodes (dataset frames or synthetic sequences).
+    pub validation: Vec<Episode>,
+}
+
+/// Build the training source and validation episodes of a `[vo]` section:
+/// synthetic worlds when `[vo.synth]` is present, else the dataset pools.
+pub fn vo_setup(config: &TrainConfig) -> Result<VoSetup> {
+    if let Some(synth) = &config.vo.synth {
+        let episodes = SynthEpisodes::new(synth)?;
+        let validation = episodes
+            .validation()?
+            .into_iter()
+            .map(Episode::Rendered)
+            .collect();
+        return Ok(VoSetup {
+            train: Source::Synth(Arc::new(episodes)),
+            validation,
+        });
+    }
+    let (train, validation) = load_vo_pools(config)?;
+    let episodes = (0..validation.len())
+        .map(|seq| Episode::Stored {
+            pool: validation.clone(),
+            seq,
+            start: 0,
+            end: validation[seq].len(),
+        })
+        .collect();
+    Ok(VoSetup {
+        train: Source::Pool(train),
+        validation: episodes,
+    })
+}
+
+/// Validation on held-out VO episodes with the greedy policy: mean ATE.
 pub struct VoValidator {
-    /// Clips `(sequence, start, end)` of `pool`.
-    pub clips: Vec<(usize, usize, usize)>,
-    /// Validation frames.
-    pub pool: Arc<Vec<Frames>>,
+    /// The held-out episodes.
+    pub episodes: Vec<Episode>,
     /// Env settings (reward).
     pub env: VoEnvConfig,
 }
 
 impl Validator<VoEnv> for VoValidator {
     fn validate(&mut self, trainer: &Trainer<VoEnv>) -> Option<f64> {
-        if self.clips.is_empty() {
+        if self.episodes.is_empty() {
             return None;
         }
-        let summary = evaluate(
-            &self.pool,
-            &self.clips,
+        let summary = evaluate_episodes(
+            &self.episodes,
             &self.env,
             vo_core::Config::default(),
             &mut |o| trainer.act_greedy(std::slice::from_ref(o)).first().copied(),

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::ppo::PpoConfig;
+use super::synth_source::{SynthEnvConfig, SynthEpisodes};
 use super::vo_env::VoEnvConfig;
 use crate::error::{Error, Result};
 
@@ -17,7 +18,7 @@ pub enum EnvKind {
     Cartpole,
     /// The synthetic keypoint task (network input check).
     Keypoints,
-    /// The VO on dataset sequences (`[vo]` section).
+    /// The VO on dataset sequences or synthetic worlds (`[vo]` section).
     Vo,
 }
 
@@ -36,6 +37,9 @@ pub struct VoTrainConfig {
     pub half_resolution: bool,
     /// Episode clips and reward.
     pub env: VoEnvConfig,
+    /// Train on synthetic worlds instead of `sequences` (a new random
+    /// sequence per episode; held-out synthetic validation sequences).
+    pub synth: Option<SynthEnvConfig>,
 }
 
 impl Default for VoTrainConfig {
@@ -46,6 +50,7 @@ impl Default for VoTrainConfig {
             validation_frames: None,
             half_resolution: true,
             env: VoEnvConfig::default(),
+            synth: None,
         }
     }
 }
@@ -130,10 +135,21 @@ impl TrainConfig {
                 "ppo: clip_range, max_grad_norm and learning rates must be > 0",
             ));
         }
-        if self.run.env == EnvKind::Vo && self.vo.sequences.is_empty() {
-            return Err(bad(
-                "vo: `sequences` must list at least one dataset directory",
-            ));
+        if self.run.env == EnvKind::Vo {
+            match &self.vo.synth {
+                None if self.vo.sequences.is_empty() => {
+                    return Err(bad(
+                        "vo: `sequences` must list at least one dataset directory (or add [vo.synth])",
+                    ));
+                }
+                Some(_) if !self.vo.sequences.is_empty() => {
+                    return Err(bad("vo: give either `sequences` or [vo.synth], not both"));
+                }
+                Some(synth) => {
+                    SynthEpisodes::new(synth).map_err(|e| bad(&e.to_string()))?;
+                }
+                None => {}
+            }
         }
         Ok(())
     }
@@ -158,5 +174,15 @@ mod tests {
         assert!(e.starts_with("t.toml:4:"), "{e}");
         let e = TrainConfig::parse("[ppo]\ngamma = 1.5\n", Path::new("t.toml")).unwrap_err();
         assert!(e.to_string().contains("gamma"));
+        let synth =
+            "[run]\nenv = \"vo\"\n[vo.synth]\nworlds = [\"office\", \"hall\"]\nscale = 0.5\n";
+        let c = TrainConfig::parse(synth, Path::new("t.toml")).unwrap();
+        assert_eq!(c.vo.synth.unwrap().worlds.len(), 2);
+        let e = TrainConfig::parse(
+            "[run]\nenv = \"vo\"\n[vo.synth]\nworlds = [\"moon\"]\n",
+            Path::new("t.toml"),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("moon"), "{e}");
     }
 }

@@ -1,6 +1,9 @@
 //! The VO environment: `vo_core::Vo` driven along a sequence of frames with
-//! ground truth. One episode is a random clip of a random sequence of the
-//! pool; it ends at the end of the clip or when the VO resets (`Stage::Lost`).
+//! ground truth. Frames come from a pool of dataset sequences held in memory
+//! (one episode = a random clip of a random sequence), or from the synthetic
+//! generator (one episode = a new random world and trajectory, rendered
+//! frame by frame as the VO consumes it). An episode ends at the end of the
+//! clip or when the VO resets (`Stage::Lost`).
 //!
 //! Step semantics: the observation of frame `t` is the VO's report after
 //! frame `t`; the action taken there is applied while processing frame
@@ -17,8 +20,10 @@ use vo_core::{storage_bytes, Camera, Config, Decisions, ImageView, Se3, Stage, V
 use super::env::{Action, Env, Observation, Step, StepInfo, MAX_KEYPOINTS};
 use super::reward::{ErrorWindow, RewardConfig};
 use super::rng::Rng;
+use super::synth_source::SynthEpisodes;
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
+use crate::synth::{FrameBuffer, SynthSequence};
 
 /// A sequence held in memory: greyscale frames, ground-truth poses
 /// (`T_world_cam`) and timestamps, at the training resolution.
@@ -141,33 +146,85 @@ pub fn observe(report: &vo_core::FrameReport, privileged: [f32; 7]) -> Observati
     }
 }
 
-/// One VO environment over a shared pool of sequences.
+/// Where an env's episodes come from.
+#[derive(Clone, Debug)]
+pub enum Source {
+    /// Random clips of sequences held in memory.
+    Pool(Arc<Vec<Frames>>),
+    /// A new random synthetic sequence per episode.
+    Synth(Arc<SynthEpisodes>),
+}
+
+/// The frames of the current episode.
+enum Clip {
+    /// Sequence `seq` of the pool.
+    Stored(usize),
+    /// A synthetic sequence, rendered on demand.
+    Rendered(Arc<SynthSequence>),
+}
+
+/// One fixed episode to replay (evaluation).
+#[derive(Clone, Debug)]
+pub enum Episode {
+    /// Frames `start..end` of sequence `seq` of the pool.
+    Stored {
+        /// The pool.
+        pool: Arc<Vec<Frames>>,
+        /// Sequence index.
+        seq: usize,
+        /// First frame.
+        start: usize,
+        /// One past the last frame.
+        end: usize,
+    },
+    /// A whole synthetic sequence.
+    Rendered(Arc<SynthSequence>),
+}
+
+/// One VO environment over a source of sequences.
 pub struct VoEnv {
-    pool: Arc<Vec<Frames>>,
+    source: Source,
     config: VoEnvConfig,
     vo_config: Config,
     vo: Option<Vo<Vec<u8>>>,
     rng: Rng,
-    seq: usize,
+    clip: Clip,
+    frame: FrameBuffer,
     t: usize,
     end: usize,
     window: ErrorWindow,
     e_tran: Option<f64>,
     valid: bool,
-    /// Fixed clip `(sequence, start, end)` instead of random ones (evaluation).
-    fixed: Option<(usize, usize, usize)>,
+    /// Fixed episode instead of random ones (evaluation).
+    fixed: Option<Episode>,
 }
 
 impl VoEnv {
     /// A training env sampling clips from `pool`.
     pub fn new(pool: Arc<Vec<Frames>>, config: VoEnvConfig, vo_config: Config, seed: u64) -> VoEnv {
+        VoEnv::from_source(Source::Pool(pool), config, vo_config, seed)
+    }
+
+    /// A training env drawing a new synthetic sequence every episode.
+    pub fn synthetic(
+        episodes: Arc<SynthEpisodes>,
+        config: VoEnvConfig,
+        vo_config: Config,
+        seed: u64,
+    ) -> VoEnv {
+        VoEnv::from_source(Source::Synth(episodes), config, vo_config, seed)
+    }
+
+    /// A training env over `source`.
+    pub fn from_source(source: Source, config: VoEnvConfig, vo_config: Config, seed: u64) -> VoEnv {
         VoEnv {
-            pool,
+            source,
             config,
             vo_config,
             vo: None,
             rng: Rng::new(seed),
-            seq: 0,
+            clip: Clip::Stored(0),
+            frame: FrameBuffer::default(),
             t: 0,
             end: 0,
             window: ErrorWindow::default(),
@@ -177,25 +234,58 @@ impl VoEnv {
         }
     }
 
-    /// Always replay frames `start..end` of sequence `seq` (evaluation).
+    /// An env that replays `episode` at every reset (evaluation).
+    pub fn replaying(episode: Episode, config: VoEnvConfig, vo_config: Config) -> VoEnv {
+        let source = match &episode {
+            Episode::Stored { pool, .. } => Source::Pool(pool.clone()),
+            Episode::Rendered(_) => Source::Pool(Arc::new(Vec::new())),
+        };
+        let mut env = VoEnv::from_source(source, config, vo_config, 0);
+        env.fixed = Some(episode);
+        env
+    }
+
+    /// Always replay frames `start..end` of sequence `seq` of the pool
+    /// (evaluation; no effect on a synthetic env).
     pub fn with_fixed_clip(mut self, seq: usize, start: usize, end: usize) -> VoEnv {
-        self.fixed = Some((seq, start, end));
+        if let Source::Pool(pool) = &self.source {
+            self.fixed = Some(Episode::Stored {
+                pool: pool.clone(),
+                seq,
+                start,
+                end,
+            });
+        }
         self
+    }
+
+    /// Camera of the current episode (`None` before the first reset).
+    pub fn camera(&self) -> Option<Camera> {
+        self.vo.as_ref().map(|vo| *vo.camera())
+    }
+
+    /// Ground-truth pose of frame `t` of the current episode.
+    fn gt_pose(&self, t: usize) -> Option<Se3> {
+        match (&self.clip, &self.source) {
+            (Clip::Stored(seq), Source::Pool(pool)) => pool.get(*seq)?.poses.get(t).copied(),
+            (Clip::Rendered(seq), _) => seq.poses().get(t).copied(),
+            _ => None,
+        }
     }
 
     /// Current frame index and estimated pose (when tracking).
     pub fn current(&self) -> Option<(usize, Se3, Se3)> {
         let vo = self.vo.as_ref()?;
-        let f = self.pool.get(self.seq)?;
-        (vo.stage() == Stage::Tracking).then(|| (self.t, vo.report().pose, f.poses[self.t]))
+        let gt = self.gt_pose(self.t)?;
+        (vo.stage() == Stage::Tracking).then(|| (self.t, vo.report().pose, gt))
     }
 
     fn privileged(&self) -> [f32; 7] {
         let mut p = [0.0f32; 7];
         p[0] = self.e_tran.unwrap_or(0.0) as f32;
-        if let Some(f) = self.pool.get(self.seq) {
-            if self.t + 1 < self.end {
-                let rel = f.poses[self.t].inverse() * f.poses[self.t + 1];
+        if self.t + 1 < self.end {
+            if let (Some(a), Some(b)) = (self.gt_pose(self.t), self.gt_pose(self.t + 1)) {
+                let rel = a.inverse() * b;
                 let r = rel.rotation.log();
                 for k in 0..3 {
                     p[1 + k] = rel.translation[k] as f32;
@@ -206,44 +296,96 @@ impl VoEnv {
         p
     }
 
-    /// Process frame `self.t`; returns (report clone, vo seconds, failed).
+    /// Process frame `self.t`; returns (report clone, vo seconds, frame
+    /// fetch/render seconds).
     fn process(&mut self, decisions: Decisions) -> (Option<vo_core::FrameReport>, f32, f32) {
         let t_render = Instant::now();
-        let Some(f) = self.pool.get(self.seq) else {
-            return (None, 0.0, 0.0);
+        let (view, gt, ts) = match (&self.clip, &self.source) {
+            (Clip::Stored(seq), Source::Pool(pool)) => {
+                let Some(f) = pool.get(*seq) else {
+                    return (None, 0.0, 0.0);
+                };
+                let (w, h) = (f.camera.width as usize, f.camera.height as usize);
+                let (Some(img), Some(&gt), Some(&ts)) = (
+                    f.images.get(self.t),
+                    f.poses.get(self.t),
+                    f.timestamps.get(self.t),
+                ) else {
+                    return (None, 0.0, 0.0);
+                };
+                (ImageView::new(img, w, h).ok(), gt, ts)
+            }
+            (Clip::Rendered(seq), _) => {
+                if seq.render(self.t, &mut self.frame).is_err() {
+                    return (None, 0.0, 0.0);
+                }
+                (
+                    self.frame.view().ok(),
+                    self.frame.pose(),
+                    self.frame.timestamp(),
+                )
+            }
+            _ => return (None, 0.0, 0.0),
         };
-        let (w, h) = (f.camera.width as usize, f.camera.height as usize);
-        let view = ImageView::new(&f.images[self.t], w, h);
         let render_s = t_render.elapsed().as_secs_f32();
         let t_vo = Instant::now();
-        let gt = f.poses[self.t];
-        let ts = f.timestamps[self.t];
         let report = match (self.vo.as_mut(), view) {
-            (Some(vo), Ok(view)) => vo.process(view, ts, decisions, Some(&gt)).ok().cloned(),
+            (Some(vo), Some(view)) => vo.process(view, ts, decisions, Some(&gt)).ok().cloned(),
             _ => None,
         };
         (report, t_vo.elapsed().as_secs_f32(), render_s)
+    }
+
+    /// Pick the next episode: `(clip, start, end, camera)`.
+    fn next_episode(&mut self) -> Option<(Clip, usize, usize, Camera)> {
+        if let Some(ep) = &self.fixed {
+            return Some(match ep {
+                Episode::Stored {
+                    pool,
+                    seq,
+                    start,
+                    end,
+                } => (Clip::Stored(*seq), *start, *end, pool.get(*seq)?.camera),
+                Episode::Rendered(seq) => {
+                    (Clip::Rendered(seq.clone()), 0, seq.len(), *seq.camera())
+                }
+            });
+        }
+        match &self.source {
+            Source::Pool(pool) => {
+                if pool.is_empty() {
+                    return None;
+                }
+                let seq = self.rng.below(pool.len());
+                let n = pool[seq].len();
+                let len = self.config.clip_frames.clamp(2, n.max(2));
+                let start = self.rng.below(n.saturating_sub(len) + 1);
+                Some((
+                    Clip::Stored(seq),
+                    start,
+                    (start + len).min(n),
+                    pool[seq].camera,
+                ))
+            }
+            Source::Synth(episodes) => {
+                let seq = episodes.draw(&mut self.rng).ok()?;
+                let (n, camera) = (seq.len(), *seq.camera());
+                Some((Clip::Rendered(Arc::new(seq)), 0, n, camera))
+            }
+        }
     }
 }
 
 impl Env for VoEnv {
     fn reset(&mut self) -> Observation {
-        let (seq, start, end) = match self.fixed {
-            Some(c) => c,
-            None => {
-                let seq = self.rng.below(self.pool.len());
-                let n = self.pool[seq].len();
-                let len = self.config.clip_frames.clamp(2, n);
-                let start = self.rng.below(n - len + 1);
-                (seq, start, start + len)
-            }
+        let Some((clip, start, end, camera)) = self.next_episode() else {
+            return Observation::default();
         };
-        self.seq = seq;
+        self.clip = clip;
         self.t = start;
         self.end = end;
         self.window.clear();
         self.e_tran = None;
-        let camera = self.pool[seq].camera;
         let needs_new = self.vo.as_ref().is_none_or(|vo| *vo.camera() != camera);
         if needs_new {
             let storage = vec![0u8; storage_bytes(camera.width as usize, camera.height as usize)];
@@ -258,7 +400,6 @@ impl Env for VoEnv {
             None => Observation::default(),
         }
     }
-
     fn step(&mut self, action: Action) -> Step {
         let decided = self.valid;
         let decisions = if decided {
@@ -284,9 +425,9 @@ impl Env for VoEnv {
             };
         };
         self.e_tran = None;
-        if report.stage == Stage::Tracking {
-            let gt = self.pool[self.seq].poses[self.t].translation;
-            self.e_tran = self.window.push(report.pose.translation, gt);
+        let gt = self.gt_pose(self.t);
+        if let (Stage::Tracking, Some(gt)) = (report.stage, gt) {
+            self.e_tran = self.window.push(report.pose.translation, gt.translation);
         } else {
             self.window.clear();
         }

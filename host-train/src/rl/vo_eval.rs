@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use vo_core::{umeyama, Config, Vec3};
 
 use super::env::{Action, Env, Observation};
-use super::vo_env::{Frames, VoEnv, VoEnvConfig};
+use super::vo_env::{Episode, Frames, VoEnv, VoEnvConfig};
 
 /// Results over all clips.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -51,16 +51,35 @@ pub fn evaluate(
     vo_config: Config,
     policy: &mut dyn FnMut(&Observation) -> Option<Action>,
 ) -> EvalSummary {
+    let episodes: Vec<Episode> = clips
+        .iter()
+        .map(|&(seq, start, end)| Episode::Stored {
+            pool: pool.clone(),
+            seq,
+            start,
+            end,
+        })
+        .collect();
+    evaluate_episodes(&episodes, env_config, vo_config, policy)
+}
+
+/// Run `policy` (`None`: heuristic) on each episode (dataset clips or
+/// synthetic sequences).
+pub fn evaluate_episodes(
+    episodes: &[Episode],
+    env_config: &VoEnvConfig,
+    vo_config: Config,
+    policy: &mut dyn FnMut(&Observation) -> Option<Action>,
+) -> EvalSummary {
     let mut s = EvalSummary {
-        clips: clips.len(),
+        clips: episodes.len(),
         ..EvalSummary::default()
     };
     let (mut steps, mut tracked, mut keyframes, mut valid, mut reward) =
         (0usize, 0usize, 0usize, 0usize, 0.0f64);
     let mut ates = Vec::new();
-    for &(seq, start, end) in clips {
-        let mut env = VoEnv::new(pool.clone(), env_config.clone(), vo_config, 0)
-            .with_fixed_clip(seq, start, end);
+    for episode in episodes {
+        let mut env = VoEnv::replaying(episode.clone(), env_config.clone(), vo_config);
         let mut obs = env.reset();
         let (mut est, mut gt) = (Vec::new(), Vec::new());
         loop {

@@ -135,6 +135,24 @@ impl SynthSpec {
         })
     }
 
+    /// A held-out procedural validation sequence: like [`SynthSpec::training`]
+    /// (random motion and photometrics) but only for seeds in
+    /// `[TRAIN_SEED_END, suites::SUITE_SEED_BASE)`, which training never draws.
+    pub fn validation(world: WorldFamily, seed: u64, frames: usize) -> Result<Self, Error> {
+        if !(TRAIN_SEED_END..suites::SUITE_SEED_BASE).contains(&seed) {
+            return Err(Error::InvalidArgument(format!(
+                "seed {seed} is outside the validation range [{TRAIN_SEED_END}, {})",
+                suites::SUITE_SEED_BASE
+            )));
+        }
+        let mut rng = Rng::derive(seed, 0x9407);
+        Ok(Self {
+            photometric: Photometric::random(&mut rng),
+            frames,
+            ..Self::new(world, seed)
+        })
+    }
+
     /// Set the number of frames.
     pub fn with_frames(mut self, frames: usize) -> Self {
         self.frames = frames;

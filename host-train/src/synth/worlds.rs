@@ -165,6 +165,41 @@ impl Builder {
         }
     }
 
+    /// A random one of `kinds` (`fallback` when empty).
+    fn pick_kind(&mut self, kinds: &[TextureKind], fallback: TextureKind) -> TextureKind {
+        *self.rng.pick(kinds).unwrap_or(&fallback)
+    }
+
+    /// A material of `kind` tiled at `density`, except posters, which are
+    /// stretched once over their quad.
+    fn material_for(&mut self, kind: TextureKind, density: (f64, f64)) -> Material {
+        if kind == TextureKind::Poster {
+            self.material(kind, None)
+        } else {
+            self.material(kind, Some(density))
+        }
+    }
+
+    /// Add a box with random materials of `kinds` if it keeps `margin`
+    /// from the path; returns whether it was placed.
+    #[allow(clippy::too_many_arguments)]
+    fn place_box(
+        &mut self,
+        path: &Path,
+        shape: &BoxShape,
+        margin: f64,
+        kinds: &[TextureKind],
+        density: (f64, f64),
+        bottom: bool,
+    ) -> bool {
+        if !path.clear_of(shape, margin) {
+            return false;
+        }
+        let mats = self.box_materials(kinds, density);
+        self.push_box(shape, &mats, bottom);
+        true
+    }
+
     /// Add a quad with Lambertian shading of its normal folded into its gain.
     fn push(&mut self, mut q: Quad) {
         let lambert = q.normal.dot(&self.light);
@@ -189,18 +224,14 @@ impl Builder {
     }
 
     fn box_materials(&mut self, kinds: &[TextureKind], density: (f64, f64)) -> [Material; 6] {
-        let main = *self.rng.pick(kinds).unwrap_or(&TextureKind::Noise);
+        let main = self.pick_kind(kinds, TextureKind::Noise);
         let m = self.material(main, Some(density));
         let mut mats = [m; 6];
         // some faces get their own texture (a poster, a different panel)
         for face in mats.iter_mut() {
             if self.rng.chance(0.3) {
-                let k = *self.rng.pick(kinds).unwrap_or(&TextureKind::Noise);
-                *face = if k == TextureKind::Poster {
-                    self.material(k, None)
-                } else {
-                    self.material(k, Some(density))
-                };
+                let k = self.pick_kind(kinds, TextureKind::Noise);
+                *face = self.material_for(k, density);
             }
         }
         mats
@@ -219,7 +250,7 @@ impl Builder {
     ) {
         let c = (lo + hi) * 0.5;
         let size = hi - lo;
-        let fk = *self.rng.pick(floor).unwrap_or(&TextureKind::Tiles);
+        let fk = self.pick_kind(floor, TextureKind::Tiles);
         let fm = self.material(fk, Some(density));
         self.push(Quad::facing(
             Vec3::new(c.x, c.y, lo.z),
@@ -229,7 +260,7 @@ impl Builder {
             size.y,
             &fm,
         ));
-        let ck = *self.rng.pick(ceiling).unwrap_or(&TextureKind::LowTexture);
+        let ck = self.pick_kind(ceiling, TextureKind::LowTexture);
         let cm = self.material(ck, Some(density));
         self.push(Quad::facing(
             Vec3::new(c.x, c.y, hi.z),
@@ -251,7 +282,7 @@ impl Builder {
             let segments = 1 + self.rng.below(3);
             let seg_len = length / segments as f64;
             for s in 0..segments {
-                let k = *self.rng.pick(walls).unwrap_or(&TextureKind::Noise);
+                let k = self.pick_kind(walls, TextureKind::Noise);
                 let m = self.material(k, Some(density));
                 let off = (s as f64 + 0.5) * seg_len - 0.5 * length;
                 self.push(Quad::facing(
@@ -278,40 +309,21 @@ impl Builder {
                 lo.z + 0.5 + h * 0.5,
                 (hi.z - h * 0.5 - 0.1).max(lo.z + 0.6 + h * 0.5),
             );
-            let (n, centre) = match wall {
-                0 => (
-                    Vec3::x(),
-                    Vec3::new(
-                        lo.x + 0.01,
-                        self.rng.range(lo.y + w, (hi.y - w).max(lo.y + w)),
-                        z,
-                    ),
-                ),
-                1 => (
-                    -Vec3::x(),
-                    Vec3::new(
-                        hi.x - 0.01,
-                        self.rng.range(lo.y + w, (hi.y - w).max(lo.y + w)),
-                        z,
-                    ),
-                ),
-                2 => (
-                    Vec3::y(),
-                    Vec3::new(
-                        self.rng.range(lo.x + w, (hi.x - w).max(lo.x + w)),
-                        lo.y + 0.01,
-                        z,
-                    ),
-                ),
-                _ => (
-                    -Vec3::y(),
-                    Vec3::new(
-                        self.rng.range(lo.x + w, (hi.x - w).max(lo.x + w)),
-                        hi.y - 0.01,
-                        z,
-                    ),
-                ),
-            };
+            // walls 0/1 face +x/-x (the poster slides along y), 2/3 face
+            // +y/-y (it slides along x)
+            let (axis, lateral) = if wall < 2 { (0, 1) } else { (1, 0) };
+            let mut n = Vec3::zeros();
+            let mut centre = Vec3::new(0.0, 0.0, z);
+            if wall % 2 == 0 {
+                n[axis] = 1.0;
+                centre[axis] = lo[axis] + 0.01;
+            } else {
+                n[axis] = -1.0;
+                centre[axis] = hi[axis] - 0.01;
+            }
+            centre[lateral] = self
+                .rng
+                .range(lo[lateral] + w, (hi[lateral] - w).max(lo[lateral] + w));
             let m = self.material(TextureKind::Poster, None);
             self.push(Quad::facing(centre, n, UP, w, h, &m));
         }
@@ -350,12 +362,9 @@ impl Builder {
                 half,
                 rotation: So3::exp(&Vec3::new(0.0, 0.0, yaw)),
             };
-            if !path.clear_of(&shape, margin) {
-                continue;
+            if self.place_box(path, &shape, margin, kinds, density, lift > 0.0) {
+                placed += 1;
             }
-            let mats = self.box_materials(kinds, density);
-            self.push_box(&shape, &mats, lift > 0.0);
-            placed += 1;
         }
     }
 }
@@ -415,19 +424,45 @@ pub fn rotation_taking(a: &Vec3, b: &Vec3) -> So3 {
     So3::exp(&(axis / s * libm::atan2(s, c)))
 }
 
-fn office(b: &mut Builder, path: &Path) -> f32 {
-    let rng = &mut b.rng;
-    let mut lo = path.lo - Vec3::new(rng.range(0.8, 2.5), rng.range(0.8, 2.5), 0.0);
-    let mut hi = path.hi + Vec3::new(rng.range(0.8, 2.5), rng.range(0.8, 2.5), 0.0);
-    lo.z = path.lo.z - rng.range(0.5, 1.4);
-    hi.z = (path.hi.z + rng.range(0.4, 1.2)).max(lo.z + 2.4);
-    for k in 0..2 {
-        let short = 3.0 - (hi[k] - lo[k]);
-        if short > 0.0 {
-            lo[k] -= short * 0.5;
-            hi[k] += short * 0.5;
+/// Size of a room or hall around the path: horizontal padding, floor depth
+/// below and ceiling height above the path (random ranges), and the least
+/// width and height.
+struct Enclosure {
+    pad: (f64, f64),
+    below: (f64, f64),
+    above: (f64, f64),
+    min_side: f64,
+    min_height: f64,
+}
+
+impl Enclosure {
+    /// The enclosure's corners around `path`.
+    fn around(&self, rng: &mut Rng, path: &Path) -> (Vec3, Vec3) {
+        let (p0, p1) = self.pad;
+        let mut lo = path.lo - Vec3::new(rng.range(p0, p1), rng.range(p0, p1), 0.0);
+        let mut hi = path.hi + Vec3::new(rng.range(p0, p1), rng.range(p0, p1), 0.0);
+        lo.z = path.lo.z - rng.range(self.below.0, self.below.1);
+        hi.z = (path.hi.z + rng.range(self.above.0, self.above.1)).max(lo.z + self.min_height);
+        for k in 0..2 {
+            let short = self.min_side - (hi[k] - lo[k]);
+            if short > 0.0 {
+                lo[k] -= short * 0.5;
+                hi[k] += short * 0.5;
+            }
         }
+        (lo, hi)
     }
+}
+
+fn office(b: &mut Builder, path: &Path) -> f32 {
+    let (lo, hi) = Enclosure {
+        pad: (0.8, 2.5),
+        below: (0.5, 1.4),
+        above: (0.4, 1.2),
+        min_side: 3.0,
+        min_height: 2.4,
+    }
+    .around(&mut b.rng, path);
     use TextureKind::*;
     b.room_shell(
         lo,
@@ -469,18 +504,14 @@ fn office(b: &mut Builder, path: &Path) -> f32 {
 }
 
 fn hall(b: &mut Builder, path: &Path) -> f32 {
-    let rng = &mut b.rng;
-    let mut lo = path.lo - Vec3::new(rng.range(2.0, 6.0), rng.range(2.0, 6.0), 0.0);
-    let mut hi = path.hi + Vec3::new(rng.range(2.0, 6.0), rng.range(2.0, 6.0), 0.0);
-    lo.z = path.lo.z - rng.range(0.7, 1.5);
-    hi.z = (path.hi.z + rng.range(3.0, 8.0)).max(lo.z + 6.0);
-    for k in 0..2 {
-        let short = 12.0 - (hi[k] - lo[k]);
-        if short > 0.0 {
-            lo[k] -= short * 0.5;
-            hi[k] += short * 0.5;
-        }
+    let (lo, hi) = Enclosure {
+        pad: (2.0, 6.0),
+        below: (0.7, 1.5),
+        above: (3.0, 8.0),
+        min_side: 12.0,
+        min_height: 6.0,
     }
+    .around(&mut b.rng, path);
     use TextureKind::*;
     b.room_shell(
         lo,
@@ -505,10 +536,7 @@ fn hall(b: &mut Builder, path: &Path) -> f32 {
                 Vec3::new(x - side, y - side, lo.z),
                 Vec3::new(x + side, y + side, hi.z),
             );
-            if path.clear_of(&shape, margin) {
-                let m = b.box_materials(&pillar_kinds, (80.0, 200.0));
-                b.push_box(&shape, &m, false);
-            }
+            b.place_box(path, &shape, margin, &pillar_kinds, (80.0, 200.0), false);
             y += pitch;
         }
         x += pitch;
@@ -548,10 +576,7 @@ fn hall(b: &mut Builder, path: &Path) -> f32 {
             Vec3::new(x - 0.15, lo.y, beam_z - 0.3),
             Vec3::new(x + 0.15, hi.y, beam_z),
         );
-        if path.clear_of(&shape, margin) {
-            let m = b.box_materials(&[Metal], (80.0, 200.0));
-            b.push_box(&shape, &m, true);
-        }
+        b.place_box(path, &shape, margin, &[Metal], (80.0, 200.0), true);
         x += b.rng.range(3.0, 6.0);
     }
     0.0
@@ -580,10 +605,7 @@ fn street(b: &mut Builder, path: &Path) -> f32 {
         anchors.push(anchors[0] + Vec3::x() * 0.5);
     }
     let road = b.material(Concrete, Some((60.0, 160.0)));
-    let side_kind = *b
-        .rng
-        .pick(&[Concrete, Tiles, LowTexture])
-        .unwrap_or(&Concrete);
+    let side_kind = b.pick_kind(&[Concrete, Tiles, LowTexture], Concrete);
     let side = b.material(side_kind, Some((60.0, 200.0)));
     let far = b.material(LowTexture, Some((20.0, 40.0)));
     for w in anchors.windows(2) {
@@ -617,7 +639,6 @@ fn street(b: &mut Builder, path: &Path) -> f32 {
         strip(b, -road_half - walk - 40.0, -road_half - walk, &far, 0.0);
     }
     // building rows, parked cars and poles along both sides
-    let mut s = 0.0;
     let mut k = 0;
     while k + 1 < anchors.len() {
         let (a, c) = (anchors[k], anchors[k + 1]);
@@ -628,6 +649,12 @@ fn street(b: &mut Builder, path: &Path) -> f32 {
         let lat = UP.cross(&dir);
         let yaw = libm::atan2(dir.y, dir.x);
         let ground = a.z - cam_height;
+        // an upright box standing on the ground, at a random point along
+        // this road segment, `offset` to the side
+        let roadside = |rng: &mut Rng, offset: f64, half: Vec3| {
+            let c = a + dir * rng.range(0.0, len) + lat * offset;
+            (Vec3::new(c.x, c.y, ground + half.z), half)
+        };
         for sign in [1.0, -1.0] {
             // building
             if b.rng.chance(0.85) {
@@ -635,17 +662,18 @@ fn street(b: &mut Builder, path: &Path) -> f32 {
                 let length = b.rng.range(6.0, 16.0);
                 let height = b.rng.range(5.0, 25.0);
                 let off = road_half + walk + b.rng.range(0.0, 3.0) + depth * 0.5;
-                let centre = a + dir * b.rng.range(0.0, len) + lat * (sign * off);
+                let (centre, half) = roadside(
+                    &mut b.rng,
+                    sign * off,
+                    Vec3::new(length * 0.5, depth * 0.5, height * 0.5),
+                );
                 let shape = BoxShape {
-                    centre: Vec3::new(centre.x, centre.y, ground + height * 0.5),
-                    half: Vec3::new(length * 0.5, depth * 0.5, height * 0.5),
+                    centre,
+                    half,
                     rotation: So3::exp(&Vec3::new(0.0, 0.0, yaw)),
                 };
                 if path.clear_of(&shape, road_half + 1.0) {
-                    let main = *b
-                        .rng
-                        .pick(&[Facade, Facade, Bricks, Concrete, Noise])
-                        .unwrap_or(&Facade);
+                    let main = b.pick_kind(&[Facade, Facade, Bricks, Concrete, Noise], Facade);
                     let m = if main == Facade {
                         b.material(main, Some((25.0, 45.0)))
                     } else {
@@ -667,48 +695,44 @@ fn street(b: &mut Builder, path: &Path) -> f32 {
                     b.rng.range(0.85, 0.95),
                     b.rng.range(0.7, 0.8),
                 );
-                let centre = a + dir * b.rng.range(0.0, len) + lat * (sign * (road_half - 1.1));
+                let (centre, half) = roadside(&mut b.rng, sign * (road_half - 1.1), half);
                 let shape = BoxShape {
-                    centre: Vec3::new(centre.x, centre.y, ground + half.z),
+                    centre,
                     half,
                     rotation: So3::exp(&Vec3::new(0.0, 0.0, yaw + b.rng.range(-0.05, 0.05))),
                 };
-                if path.clear_of(&shape, margin) {
-                    let m = b.box_materials(&[Metal, Noise, LowTexture, Poster], (150.0, 300.0));
-                    b.push_box(&shape, &m, false);
-                }
+                let kinds = [Metal, Noise, LowTexture, Poster];
+                b.place_box(path, &shape, margin, &kinds, (150.0, 300.0), false);
             }
             // pole or tree trunk
             if b.rng.chance(0.35) {
                 let r = b.rng.range(0.1, 0.25);
                 let h = b.rng.range(3.0, 7.0);
-                let centre = a + dir * b.rng.range(0.0, len) + lat * (sign * (road_half + 0.5));
+                let (centre, half) = roadside(
+                    &mut b.rng,
+                    sign * (road_half + 0.5),
+                    Vec3::new(r, r, h * 0.5),
+                );
                 let shape = BoxShape {
-                    centre: Vec3::new(centre.x, centre.y, ground + h * 0.5),
-                    half: Vec3::new(r, r, h * 0.5),
+                    centre,
+                    half,
                     rotation: So3::exp(&Vec3::new(0.0, 0.0, yaw)),
                 };
-                if path.clear_of(&shape, margin) {
-                    let m = b.box_materials(&[Metal, Concrete, Noise], (150.0, 300.0));
-                    b.push_box(&shape, &m, false);
-                    if b.rng.chance(0.5) {
-                        let crown = BoxShape {
-                            centre: shape.centre + UP * (h * 0.5 + 1.0),
-                            half: Vec3::new(1.2, 1.2, 1.0),
-                            rotation: shape.rotation,
-                        };
-                        if path.clear_of(&crown, margin) {
-                            let m = b.box_materials(&[Noise], (80.0, 200.0));
-                            b.push_box(&crown, &m, true);
-                        }
-                    }
+                let kinds = [Metal, Concrete, Noise];
+                if b.place_box(path, &shape, margin, &kinds, (150.0, 300.0), false)
+                    && b.rng.chance(0.5)
+                {
+                    let crown = BoxShape {
+                        centre: shape.centre + UP * (h * 0.5 + 1.0),
+                        half: Vec3::new(1.2, 1.2, 1.0),
+                        rotation: shape.rotation,
+                    };
+                    b.place_box(path, &crown, margin, &[Noise], (80.0, 200.0), true);
                 }
             }
         }
-        s += len;
         k += 1;
     }
-    let _ = s;
     b.rng.range(170.0, 235.0) as f32
 }
 
@@ -736,12 +760,8 @@ fn clutter(b: &mut Builder, path: &Path) -> f32 {
         let rot = So3::exp(&(Vec3::new(b.rng.normal(), b.rng.normal(), b.rng.normal()) * 1.5));
         if b.rng.chance(0.35) {
             // a free-floating two-sided panel
-            let kind = *b.rng.pick(&all).unwrap_or(&Noise);
-            let m = if kind == Poster {
-                b.material(kind, None)
-            } else {
-                b.material(kind, Some((100.0, 400.0)))
-            };
+            let kind = b.pick_kind(&all, Noise);
+            let m = b.material_for(kind, (100.0, 400.0));
             let (w, h) = (b.rng.range(0.3, 2.5), b.rng.range(0.3, 2.5));
             let n_dir = rot.act(&Vec3::z());
             let mut q = Quad::facing(c, n_dir, rot.act(&Vec3::y()), w, h, &m);
@@ -761,9 +781,7 @@ fn clutter(b: &mut Builder, path: &Path) -> f32 {
                 half,
                 rotation: rot,
             };
-            if path.clear_of(&shape, margin) {
-                let m = b.box_materials(&all, (100.0, 400.0));
-                b.push_box(&shape, &m, true);
+            if b.place_box(path, &shape, margin, &all, (100.0, 400.0), true) {
                 placed += 1;
             }
         }
