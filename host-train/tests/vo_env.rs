@@ -57,3 +57,59 @@ fn vo_env_tracks_rewards_and_ends_on_kitti() {
         "keyframe requests must reach the VO: {kf} of {valid}"
     );
 }
+
+/// The synthetic source: every episode is a new random world and trajectory
+/// (rendered frame by frame), ground-truth initialisation reaches valid
+/// steps, and episodes end at the sequence end or at a VO loss.
+#[test]
+fn synthetic_env_draws_a_new_sequence_per_episode_and_tracks() {
+    use host_train::rl::synth_source::{SynthEnvConfig, SynthEpisodes};
+    let config = SynthEnvConfig {
+        worlds: vec!["office".into()],
+        frames: 25,
+        scale: 1.0,
+        validation_sequences: 1,
+        validation_frames: 10,
+        ..SynthEnvConfig::default()
+    };
+    let episodes = Arc::new(SynthEpisodes::new(&config).unwrap());
+    let mut env = VoEnv::synthetic(
+        episodes,
+        VoEnvConfig::default(),
+        vo_core::Config::default(),
+        3,
+    );
+    env.reset();
+    let mut per_episode: Vec<Vec<[f64; 3]>> = vec![Vec::new()];
+    let (mut valid, mut steps) = (0, 0);
+    while per_episode.len() < 3 && steps < 200 {
+        let s = env.step(Action {
+            keyframe: 0,
+            grid: 2,
+        });
+        steps += 1;
+        valid += usize::from(s.observation.valid);
+        if let Some((_, _, gt)) = env.current() {
+            let t = gt.translation;
+            per_episode.last_mut().unwrap().push([t.x, t.y, t.z]);
+        }
+        if s.done {
+            assert!(
+                steps <= 24 * per_episode.len(),
+                "episodes are at most 24 steps"
+            );
+            per_episode.push(Vec::new());
+            env.reset();
+        }
+    }
+    eprintln!("steps {steps} valid {valid}");
+    assert!(per_episode.len() >= 3, "episodes end");
+    assert!(
+        valid >= 10,
+        "the VO tracks synthetic frames: {valid} valid steps"
+    );
+    assert_ne!(
+        per_episode[0], per_episode[1],
+        "a new trajectory per episode"
+    );
+}

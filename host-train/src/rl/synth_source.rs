@@ -93,6 +93,8 @@ impl SynthEpisodes {
             return bad(format!("scale {} must be in (0, 2]", config.scale));
         }
         let camera = tartanair_camera().scaled(config.scale);
+        // every env draws worlds that use any texture: bake them up front
+        crate::synth::texture::bake_all();
         Ok(SynthEpisodes {
             worlds,
             camera,

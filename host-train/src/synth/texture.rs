@@ -235,6 +235,17 @@ pub fn texture(kind: TextureKind, variant: usize) -> &'static Texture {
     BANK[slot].get_or_init(|| bake(kind, variant as u64))
 }
 
+/// Bake every texture of the bank now, in parallel, so that later frames
+/// (e.g. the first episodes of RL envs) never pay for baking.
+pub fn bake_all() {
+    use rayon::prelude::*;
+    (0..TextureKind::ALL.len() * VARIANTS)
+        .into_par_iter()
+        .for_each(|slot| {
+            texture(TextureKind::ALL[slot / VARIANTS], slot % VARIANTS);
+        });
+}
+
 /// Generate a texture of `kind` for `variant` (deterministic).
 pub fn bake(kind: TextureKind, variant: u64) -> Texture {
     let mut rng = Rng::derive(0x7E47_0000 + kind.index() as u64, variant);

@@ -314,7 +314,7 @@ impl Builder {
             let (axis, lateral) = if wall < 2 { (0, 1) } else { (1, 0) };
             let mut n = Vec3::zeros();
             let mut centre = Vec3::new(0.0, 0.0, z);
-            if wall % 2 == 0 {
+            if wall.is_multiple_of(2) {
                 n[axis] = 1.0;
                 centre[axis] = lo[axis] + 0.01;
             } else {
