@@ -36,10 +36,14 @@ pub const HEADER_PAYLOAD_MAX: usize = 128;
 pub enum DistortionRecord {
     /// No distortion.
     None,
-    /// Radial-tangential `k1 k2 p1 p2`.
+    /// Radial-tangential `k1 k2 p1 p2` (k3 = 0, the EuRoC model).
     RadTan([f64; 4]),
     /// Equidistant `k1 k2 k3 k4`.
     Equidistant([f64; 4]),
+    /// Radial-tangential with a sixth-order term, `k1 k2 p1 p2 k3` (OpenCV
+    /// order, TUM RGB-D freiburg1/2). Appended, so replays without k3 keep
+    /// their bytes.
+    RadTan5([f64; 5]),
 }
 
 /// The calibration as stored in a replay (mirrors [`vo_core::Camera`]).
@@ -59,7 +63,16 @@ impl From<&Camera> for CameraRecord {
     fn from(c: &Camera) -> Self {
         let distortion = match c.distortion {
             Distortion::None => DistortionRecord::None,
-            Distortion::RadTan { k1, k2, p1, p2 } => DistortionRecord::RadTan([k1, k2, p1, p2]),
+            Distortion::RadTan {
+                k1,
+                k2,
+                p1,
+                p2,
+                k3: 0.0,
+            } => DistortionRecord::RadTan([k1, k2, p1, p2]),
+            Distortion::RadTan { k1, k2, p1, p2, k3 } => {
+                DistortionRecord::RadTan5([k1, k2, p1, p2, k3])
+            }
             Distortion::Equidistant { k1, k2, k3, k4 } => {
                 DistortionRecord::Equidistant([k1, k2, k3, k4])
             }
@@ -78,9 +91,10 @@ impl CameraRecord {
     /// non-finite value or a non-positive focal length.
     pub fn camera(&self) -> Result<Camera, Error> {
         let [fx, fy, cx, cy] = self.intrinsics;
-        let coeffs = match self.distortion {
-            DistortionRecord::None => [0.0; 4],
+        let coeffs: &[f64] = match &self.distortion {
+            DistortionRecord::None => &[],
             DistortionRecord::RadTan(k) | DistortionRecord::Equidistant(k) => k,
+            DistortionRecord::RadTan5(k) => k,
         };
         let finite = self
             .intrinsics
@@ -92,7 +106,16 @@ impl CameraRecord {
         }
         let distortion = match self.distortion {
             DistortionRecord::None => Distortion::None,
-            DistortionRecord::RadTan([k1, k2, p1, p2]) => Distortion::RadTan { k1, k2, p1, p2 },
+            DistortionRecord::RadTan([k1, k2, p1, p2]) => Distortion::RadTan {
+                k1,
+                k2,
+                p1,
+                p2,
+                k3: 0.0,
+            },
+            DistortionRecord::RadTan5([k1, k2, p1, p2, k3]) => {
+                Distortion::RadTan { k1, k2, p1, p2, k3 }
+            }
             DistortionRecord::Equidistant([k1, k2, k3, k4]) => {
                 Distortion::Equidistant { k1, k2, k3, k4 }
             }
@@ -413,6 +436,7 @@ mod tests {
             k2: 0.07,
             p1: 1e-4,
             p2: -2e-5,
+            k3: 0.0,
         };
         c
     }
@@ -554,6 +578,33 @@ mod tests {
                 capacity: 40,
                 ..
             })
+        ));
+    }
+
+    #[test]
+    fn k3_distortion_round_trips() {
+        // TUM freiburg1 (k3 = 1.1633): the 5-coefficient record
+        let mut c = Camera::pinhole(8, 6, 517.3, 516.5, 318.6, 255.3);
+        c.distortion = Distortion::RadTan {
+            k1: 0.2624,
+            k2: -0.9531,
+            p1: -0.0054,
+            p2: 0.0026,
+            k3: 1.1633,
+        };
+        assert!(matches!(
+            CameraRecord::from(&c).distortion,
+            DistortionRecord::RadTan5(_)
+        ));
+        let mut w = ReplayWriter::new(std::vec::Vec::new(), &c, 1).unwrap();
+        w.write_frame(0.0, None, &pixels(0)).unwrap();
+        let data = w.finish().unwrap();
+        let r = ReplayReader::open(SliceSource::new(&data)).unwrap();
+        assert_eq!(r.camera().unwrap(), c);
+        // k3 = 0 keeps the 4-coefficient record (old replays' bytes)
+        assert!(matches!(
+            CameraRecord::from(&camera()).distortion,
+            DistortionRecord::RadTan(_)
         ));
     }
 

@@ -19,8 +19,9 @@ pub enum Distortion {
     /// No distortion (ideal pinhole).
     #[default]
     None,
-    /// Radial-tangential (plumb bob, as in EuRoC): `k1, k2` radial, `p1, p2`
-    /// tangential.
+    /// Radial-tangential (plumb bob, OpenCV's 5-coefficient model): `k1,
+    /// k2, k3` radial, `p1, p2` tangential. EuRoC calibrations have `k3 = 0`;
+    /// the TUM RGB-D freiburg1/2 ones do not (OpenCV order `k1 k2 p1 p2 k3`).
     RadTan {
         /// Radial coefficient of r^2.
         k1: f64,
@@ -30,6 +31,8 @@ pub enum Distortion {
         p1: f64,
         /// Second tangential coefficient.
         p2: f64,
+        /// Radial coefficient of r^6.
+        k3: f64,
     },
     /// Equidistant / Kannala-Brandt fisheye: `theta_d = theta (1 + k1 theta^2 +
     /// k2 theta^4 + k3 theta^6 + k4 theta^8)`.
@@ -51,13 +54,15 @@ impl Distortion {
         let (x, y) = (p.x, p.y);
         match *self {
             Distortion::None => (*p, Matrix2::identity()),
-            Distortion::RadTan { k1, k2, p1, p2 } => {
+            Distortion::RadTan { k1, k2, p1, p2, k3 } => {
                 let r2 = x * x + y * y;
-                let radial = 1.0 + k1 * r2 + k2 * r2 * r2;
+                // the k3 term is added last, so with k3 = 0 the result has
+                // the bits of the 4-coefficient model
+                let radial = 1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
                 let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
                 let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
-                // d radial / d x = (2 k1 + 4 k2 r2) x
-                let dr = 2.0 * k1 + 4.0 * k2 * r2;
+                // d radial / d x = (2 k1 + 4 k2 r2 + 6 k3 r2^2) x
+                let dr = 2.0 * k1 + 4.0 * k2 * r2 + 6.0 * k3 * r2 * r2;
                 let j00 = radial + x * dr * x + 2.0 * p1 * y + 6.0 * p2 * x;
                 let j01 = x * dr * y + 2.0 * p1 * x + 2.0 * p2 * y;
                 let j10 = y * dr * x + 2.0 * p1 * x + 2.0 * p2 * y;
@@ -164,7 +169,9 @@ impl Camera {
             && self.cy.is_finite();
         let dist_ok = match self.distortion {
             Distortion::None => true,
-            Distortion::RadTan { k1, k2, p1, p2 } => [k1, k2, p1, p2].iter().all(|v| v.is_finite()),
+            Distortion::RadTan { k1, k2, p1, p2, k3 } => {
+                [k1, k2, p1, p2, k3].iter().all(|v| v.is_finite())
+            }
             Distortion::Equidistant { k1, k2, k3, k4 } => {
                 [k1, k2, k3, k4].iter().all(|v| v.is_finite())
             }
@@ -263,7 +270,22 @@ impl Camera {
 mod tests {
     use super::*;
 
-    fn cameras() -> [Camera; 3] {
+    /// TUM RGB-D freiburg1 (published Kinect calibration, OpenCV order
+    /// `d0..d4 = k1 k2 p1 p2 k3`): the one set with a large k3.
+    fn tum_fr1() -> Camera {
+        Camera {
+            distortion: Distortion::RadTan {
+                k1: 0.2624,
+                k2: -0.9531,
+                p1: -0.0054,
+                p2: 0.0026,
+                k3: 1.1633,
+            },
+            ..Camera::pinhole(640, 480, 517.3, 516.5, 318.6, 255.3)
+        }
+    }
+
+    fn cameras() -> [Camera; 4] {
         let pin = Camera::pinhole(752, 480, 458.654, 457.296, 367.215, 248.375);
         let radtan = Camera {
             distortion: Distortion::RadTan {
@@ -271,6 +293,7 @@ mod tests {
                 k2: 0.07395907,
                 p1: 0.00019359,
                 p2: 1.76187114e-05,
+                k3: 0.0,
             },
             ..pin
         };
@@ -283,7 +306,7 @@ mod tests {
             },
             ..Camera::pinhole(640, 480, 190.0, 190.0, 320.0, 240.0)
         };
-        [pin, radtan, fisheye]
+        [pin, radtan, fisheye, tum_fr1()]
     }
 
     fn points() -> [Vec3; 5] {
@@ -345,13 +368,90 @@ mod tests {
 
     #[test]
     fn undistort_pixel_matches_ideal_projection() {
-        let cam = cameras()[1];
-        let ideal = cam.undistorted();
+        for cam in [cameras()[1], tum_fr1()] {
+            let ideal = cam.undistorted();
+            for p in points() {
+                let uv = cam.project(&p).unwrap();
+                let und = cam.undistort_pixel(&uv).unwrap();
+                let expect = ideal.project(&p).unwrap();
+                assert!((und - expect).norm() < 1e-7, "{cam:?} {p:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn k3_follows_the_opencv_formula() {
+        // x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2),
+        // written out independently of `distort_with_jacobian`
+        let cam = tum_fr1();
+        let (k1, k2, p1, p2, k3) = (0.2624, -0.9531, -0.0054, 0.0026, 1.1633);
         for p in points() {
+            let (x, y) = (p.x / p.z, p.y / p.z);
+            let r2 = x * x + y * y;
+            let rad = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+            let xd = x * rad + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+            let yd = y * rad + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
             let uv = cam.project(&p).unwrap();
-            let und = cam.undistort_pixel(&uv).unwrap();
-            let expect = ideal.project(&p).unwrap();
-            assert!((und - expect).norm() < 1e-7);
+            assert!((uv.x - (517.3 * xd + 318.6)).abs() < 1e-9);
+            assert!((uv.y - (516.5 * yd + 255.3)).abs() < 1e-9);
+        }
+        // the k3 term matters: about 5 px at the fr1 image corner
+        let corner = Vec3::new(-318.6 / 517.3, -255.3 / 516.5, 1.0);
+        let without = Camera {
+            distortion: Distortion::RadTan {
+                k1,
+                k2,
+                p1,
+                p2,
+                k3: 0.0,
+            },
+            ..cam
+        };
+        let d = (cam.project(&corner).unwrap() - without.project(&corner).unwrap()).norm();
+        assert!(d > 3.0, "k3 shifts the corner by {d} px");
+    }
+
+    #[test]
+    fn tum_fr1_round_trips_every_pixel() {
+        // unproject then project over the whole 640x480 image (step 8 px,
+        // plus the last row and column): the k3 model is invertible there
+        let cam = tum_fr1();
+        let ideal = cam.undistorted();
+        let xs = (0..640).step_by(8).chain([639]);
+        for u in xs {
+            for v in (0..480).step_by(8).chain([479]) {
+                let uv = Vec2::new(u as f64, v as f64);
+                let b = cam.unproject(&uv).unwrap_or_else(|| panic!("{u},{v}"));
+                let back = cam.project(&b).unwrap();
+                assert!((back - uv).norm() < 1e-6, "{u},{v}: {back:?}");
+                let und = cam.undistort_pixel(&uv).unwrap();
+                assert!((ideal.project(&b).unwrap() - und).norm() < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn zero_k3_is_bit_identical_to_four_coefficients() {
+        // the 4-coefficient formula as it was before k3 existed
+        let (k1, k2, p1, p2) = (-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05);
+        let d = Distortion::RadTan {
+            k1,
+            k2,
+            p1,
+            p2,
+            k3: 0.0,
+        };
+        for p in points() {
+            let (x, y) = (p.x / p.z, p.y / p.z);
+            let r2 = x * x + y * y;
+            let radial = 1.0 + k1 * r2 + k2 * r2 * r2;
+            let xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+            let yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+            let got = d.distort(&Vec2::new(x, y));
+            assert_eq!(
+                (got.x.to_bits(), got.y.to_bits()),
+                (xd.to_bits(), yd.to_bits())
+            );
         }
     }
 
@@ -374,5 +474,11 @@ mod tests {
         assert_eq!(cam.validate(), Err(Error::InvalidCamera));
         cam.fx = f64::NAN;
         assert_eq!(cam.validate(), Err(Error::InvalidCamera));
+        let mut fr1 = tum_fr1();
+        assert!(fr1.validate().is_ok());
+        if let Distortion::RadTan { k3, .. } = &mut fr1.distortion {
+            *k3 = f64::INFINITY;
+        }
+        assert_eq!(fr1.validate(), Err(Error::InvalidCamera));
     }
 }

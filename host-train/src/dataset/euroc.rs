@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 use vo_core::{Camera, Distortion, Se3};
 
 use super::yaml::FlatYaml;
-use super::{ground_truth_at, Format, Sequence};
+use super::{associate_ground_truth, read_image_list, Format, Sequence};
 use crate::error::{Error, Result};
-use crate::textfile::{data_lines, parse_ns, read_to_string, Monotonic};
+use crate::textfile::{parse_ns, read_to_string};
 use crate::trajectory::{checked_matrix3x4, Trajectory};
 
 /// Ground-truth samples further apart than this (s) are not interpolated
@@ -48,12 +48,14 @@ pub(crate) fn read_sensor_yaml(path: &Path) -> Result<(Camera, Se3)> {
         let model = y.string(path, "distortion_model")?;
         match model.as_str() {
             "radial-tangential" | "radtan" | "plumb_bob" => {
-                let d = y.numbers_n(path, "distortion_coefficients", None, 4)?;
+                // kalibr writes 4 coefficients, OpenCV 5 (`k1 k2 p1 p2 k3`)
+                let d = y.numbers_of_len(path, "distortion_coefficients", None, &[4, 5])?;
                 Distortion::RadTan {
                     k1: d[0],
                     k2: d[1],
                     p1: d[2],
                     p2: d[3],
+                    k3: d.get(4).copied().unwrap_or(0.0),
                 }
             }
             "equidistant" => {
@@ -103,34 +105,16 @@ pub(super) fn open(path: &Path) -> Result<Sequence> {
     })?;
     let cam_dir = mav0.join("cam0");
     let (camera, t_bs) = read_sensor_yaml(&cam_dir.join("sensor.yaml"))?;
-    let csv = cam_dir.join("data.csv");
-    let text = read_to_string(&csv)?;
-    let mut stamps = Vec::new();
-    let mut images = Vec::new();
-    let mut mono = Monotonic::new();
-    for (line, fields) in data_lines(&text) {
-        if fields.len() != 2 {
-            return Err(Error::ColumnCount {
-                path: csv.clone(),
-                line,
-                expected: 2,
-                found: fields.len(),
-            });
-        }
-        let t = parse_ns(&csv, line, fields[0])?;
-        mono.check(&csv, line, t)?;
-        stamps.push(t);
-        images.push(cam_dir.join("data").join(fields[1]));
-    }
-    let gt_csv = mav0.join("state_groundtruth_estimate0/data.csv");
-    let ground_truth = if gt_csv.is_file() {
-        let body = Trajectory::read_euroc_csv(&gt_csv)?;
-        stamps
-            .iter()
-            .map(|&t| ground_truth_at(&body, t, EUROC_GT_MAX_GAP).map(|p| p * t_bs))
-            .collect()
-    } else {
-        vec![None; stamps.len()]
-    };
+    let (stamps, images) =
+        read_image_list(&cam_dir.join("data.csv"), &cam_dir.join("data"), parse_ns)?;
+    let ground_truth = associate_ground_truth(
+        &mav0.join("state_groundtruth_estimate0/data.csv"),
+        |p| Trajectory::read_euroc_csv(p),
+        &stamps,
+        EUROC_GT_MAX_GAP,
+    )?
+    .into_iter()
+    .map(|body| body.map(|p| p * t_bs))
+    .collect();
     Sequence::from_parts(path, Format::Euroc, camera, stamps, images, ground_truth)
 }

@@ -33,6 +33,7 @@ use std::path::{Path, PathBuf};
 use vo_core::{Camera, ImageView, Se3};
 
 use crate::error::{Error, Result};
+use crate::textfile::{data_lines, read_to_string, Monotonic};
 use crate::trajectory::Trajectory;
 
 pub(crate) use euroc::read_sensor_yaml;
@@ -367,6 +368,54 @@ pub(crate) fn ground_truth_at(gt: &Trajectory, t: f64, max_gap: f64) -> Option<S
         return None;
     }
     gt.pose_at(t)
+}
+
+/// A two-column image list (`stamp file` rows: EuRoC `data.csv`, TUM
+/// `rgb.txt`): strictly increasing stamps parsed by `parse_stamp` and the
+/// image paths, relative to `image_dir`.
+pub(crate) fn read_image_list(
+    list: &Path,
+    image_dir: &Path,
+    parse_stamp: fn(&Path, usize, &str) -> Result<f64>,
+) -> Result<(Vec<f64>, Vec<PathBuf>)> {
+    let text = read_to_string(list)?;
+    let mut stamps = Vec::new();
+    let mut images = Vec::new();
+    let mut mono = Monotonic::new();
+    for (line, fields) in data_lines(&text) {
+        let [stamp, file] = fields[..] else {
+            return Err(Error::ColumnCount {
+                path: list.to_path_buf(),
+                line,
+                expected: 2,
+                found: fields.len(),
+            });
+        };
+        let t = parse_stamp(list, line, stamp)?;
+        mono.check(list, line, t)?;
+        stamps.push(t);
+        images.push(image_dir.join(file));
+    }
+    Ok((stamps, images))
+}
+
+/// The ground truth of each image stamp ([`ground_truth_at`] with
+/// `max_gap`) from the trajectory file `gt_file` read by `read`; all `None`
+/// when the file does not exist.
+pub(crate) fn associate_ground_truth(
+    gt_file: &Path,
+    read: impl FnOnce(&Path) -> Result<Trajectory>,
+    stamps: &[f64],
+    max_gap: f64,
+) -> Result<Vec<Option<Se3>>> {
+    if !gt_file.is_file() {
+        return Ok(vec![None; stamps.len()]);
+    }
+    let gt = read(gt_file)?;
+    Ok(stamps
+        .iter()
+        .map(|&t| ground_truth_at(&gt, t, max_gap))
+        .collect())
 }
 
 /// The files in `dir` whose name ends in `ext` (case-insensitive), sorted by name.

@@ -305,6 +305,36 @@ fn missing_and_unknown_layouts_are_typed_errors() {
 }
 
 #[test]
+fn euroc_yaml_takes_four_or_five_radtan_coefficients() {
+    let dir = TempDir::new("ds_euroc_k3");
+    euroc_fixture(dir.path());
+    let y = dir.path().join("mav0/cam0/sensor.yaml");
+    let text = fs::read_to_string(&y).unwrap();
+    let four = "[-0.28, 0.07, 0.0002, 1.7e-05]";
+    fs::write(
+        &y,
+        text.replace(four, "[-0.28, 0.07, 0.0002, 1.7e-05, 0.05]"),
+    )
+    .unwrap();
+    let (c, _) = euroc::read_sensor_yaml(&y).unwrap();
+    assert_eq!(
+        c.distortion,
+        Distortion::RadTan {
+            k1: -0.28,
+            k2: 0.07,
+            p1: 0.0002,
+            p2: 1.7e-05,
+            k3: 0.05
+        }
+    );
+    fs::write(&y, text.replace(four, "[-0.28, 0.07, 0.0002]")).unwrap();
+    assert!(matches!(
+        euroc::read_sensor_yaml(&y),
+        Err(Error::ColumnCount { found: 3, .. })
+    ));
+}
+
+#[test]
 fn euroc_bad_files_name_file_and_line() {
     let dir = TempDir::new("ds_euroc_bad");
     euroc_fixture(dir.path());
@@ -503,4 +533,106 @@ fn reads_euroc_v1_01_slice() {
     assert!((g.translation - body.poses[0].translation).norm() < 0.2);
     let img = seq.image(94).unwrap();
     assert_eq!((img.width, img.height), (752, 480));
+}
+
+/// A TUM freiburg1 sequence as the benchmark ships it (no
+/// `calibration.txt`): the reader must keep the published k3 = 1.1633.
+/// Images are blank 640x480 frames; the ground truth is the real fr1_xyz
+/// trajectory from `../shared/data/trajectories/tum`.
+#[test]
+fn reads_tum_fr1_with_k3_distortion() {
+    let Some(data) = shared_data() else { return };
+    let gt_src = data.join("trajectories/tum/fr1_xyz.txt");
+    let gt = Trajectory::read_tum(&gt_src).unwrap();
+    let dir = TempDir::new("ds_rgbd_dataset_freiburg1_xyz");
+    fs::copy(&gt_src, dir.path().join("groundtruth.txt")).unwrap();
+    fs::create_dir_all(dir.path().join("rgb")).unwrap();
+    let mut rgb = String::from("# timestamp filename\n");
+    let t0 = gt.stamps[0] + 0.5;
+    for i in 0..3 {
+        // the camera ran at 30 Hz
+        let t = t0 + i as f64 / 30.0;
+        rgb.push_str(&format!("{t:.6} rgb/{t:.6}.png\n"));
+        image::GrayImage::new(640, 480)
+            .save(dir.path().join(format!("rgb/{t:.6}.png")))
+            .unwrap();
+    }
+    write(&dir.path().join("rgb.txt"), &rgb);
+    let seq = Sequence::open(dir.path(), None).unwrap();
+    assert_eq!(seq.format(), Format::Tum);
+    let cam = seq.camera();
+    assert_eq!(
+        (cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy),
+        (640, 480, 517.3, 516.5, 318.6, 255.3)
+    );
+    assert_eq!(
+        cam.distortion,
+        Distortion::RadTan {
+            k1: 0.2624,
+            k2: -0.9531,
+            p1: -0.0054,
+            p2: 0.0026,
+            k3: 1.1633,
+        }
+    );
+    for i in 0..3 {
+        let t = seq.timestamp(i).unwrap();
+        assert!(close(
+            &seq.ground_truth(i).unwrap(),
+            &gt.pose_at(t).unwrap(),
+            1e-9
+        ));
+    }
+    // every pixel of the fr1 image undistorts and reprojects (with k3 the
+    // corners move by tens of pixels more than without it)
+    let no_k3 = vo_core::Camera {
+        distortion: Distortion::RadTan {
+            k1: 0.2624,
+            k2: -0.9531,
+            p1: -0.0054,
+            p2: 0.0026,
+            k3: 0.0,
+        },
+        ..*cam
+    };
+    for (u, v) in [
+        (0.0, 0.0),
+        (639.0, 0.0),
+        (0.0, 479.0),
+        (639.0, 479.0),
+        (320.0, 240.0),
+    ] {
+        let uv = vo_core::Vec2::new(u, v);
+        let b = cam.unproject(&uv).unwrap();
+        assert!((cam.project(&b).unwrap() - uv).norm() < 1e-6);
+        let moved = (no_k3.project(&b).unwrap() - uv).norm();
+        if u != 320.0 {
+            assert!(moved > 20.0, "({u}, {v}): k3 moves it {moved} px");
+        }
+    }
+    // the same model written out as a 9-value calibration.txt, and the
+    // 8-value form (k3 = 0)
+    write(
+        &dir.path().join("calibration.txt"),
+        "# fx fy cx cy d0 d1 d2 d3 d4\n517.3 516.5 318.6 255.3 0.2624 -0.9531 -0.0054 0.0026 1.1633\n",
+    );
+    let again = Sequence::open(dir.path(), None).unwrap();
+    assert_eq!(again.camera(), cam);
+    write(
+        &dir.path().join("calibration.txt"),
+        "517.3 516.5 318.6 255.3 0.2624 -0.9531 -0.0054 0.0026\n",
+    );
+    assert_eq!(*Sequence::open(dir.path(), None).unwrap().camera(), no_k3);
+    write(
+        &dir.path().join("calibration.txt"),
+        "517.3 516.5 318.6 255.3 0.2624 -0.9531\n",
+    );
+    assert!(matches!(
+        Sequence::open(dir.path(), None),
+        Err(Error::ColumnCount {
+            line: 1,
+            found: 6,
+            ..
+        })
+    ));
 }

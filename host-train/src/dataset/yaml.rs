@@ -109,12 +109,24 @@ impl FlatYaml {
         sub: Option<&str>,
         n: usize,
     ) -> Result<Vec<f64>> {
+        self.numbers_of_len(path, key, sub, &[n])
+    }
+
+    /// [`FlatYaml::numbers`] with one of the lengths `ns` (the error names
+    /// the first).
+    pub(crate) fn numbers_of_len(
+        &self,
+        path: &Path,
+        key: &str,
+        sub: Option<&str>,
+        ns: &[usize],
+    ) -> Result<Vec<f64>> {
         let v = self.numbers(path, key, sub)?;
-        if v.len() != n {
+        if !ns.contains(&v.len()) {
             return Err(Error::ColumnCount {
                 path: path.to_path_buf(),
                 line: self.entry(path, key)?.line,
-                expected: n,
+                expected: ns.first().copied().unwrap_or(0),
                 found: v.len(),
             });
         }

@@ -59,16 +59,29 @@ pub fn write_euroc(
     create_dir(&gt_dir)?;
     let cam = seq.camera();
     let (dist_model, coeffs) = match cam.distortion {
-        vo_core::Distortion::None => ("radial-tangential", [0.0; 4]),
-        vo_core::Distortion::RadTan { k1, k2, p1, p2 } => ("radial-tangential", [k1, k2, p1, p2]),
-        vo_core::Distortion::Equidistant { k1, k2, k3, k4 } => ("equidistant", [k1, k2, k3, k4]),
+        vo_core::Distortion::None => ("radial-tangential", vec![0.0; 4]),
+        // OpenCV's 5-coefficient order when k3 is set (the reader takes both)
+        vo_core::Distortion::RadTan { k1, k2, p1, p2, k3 } if k3 != 0.0 => {
+            ("radial-tangential", vec![k1, k2, p1, p2, k3])
+        }
+        vo_core::Distortion::RadTan { k1, k2, p1, p2, .. } => {
+            ("radial-tangential", vec![k1, k2, p1, p2])
+        }
+        vo_core::Distortion::Equidistant { k1, k2, k3, k4 } => {
+            ("equidistant", vec![k1, k2, k3, k4])
+        }
     };
+    let coeffs = coeffs
+        .iter()
+        .map(|c| c.to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
     let rate = 1.0 / frame_interval(seq);
     let yaml = format!(
         "%YAML:1.0\n# rlvo synthetic camera ({world}, seed {seed})\nsensor_type: camera\ncomment: rlvo synth\n\n\
 T_BS:\n  cols: 4\n  rows: 4\n  data: [1.0, 0.0, 0.0, 0.0,\n         0.0, 1.0, 0.0, 0.0,\n         0.0, 0.0, 1.0, 0.0,\n         0.0, 0.0, 0.0, 1.0]\n\n\
 rate_hz: {rate}\nresolution: [{w}, {h}]\ncamera_model: pinhole\nintrinsics: [{fx}, {fy}, {cx}, {cy}] #fu, fv, cu, cv\n\
-distortion_model: {dist_model}\ndistortion_coefficients: [{d0}, {d1}, {d2}, {d3}]\n",
+distortion_model: {dist_model}\ndistortion_coefficients: [{coeffs}]\n",
         world = seq.spec().world,
         seed = seq.spec().seed,
         w = cam.width,
@@ -77,10 +90,6 @@ distortion_model: {dist_model}\ndistortion_coefficients: [{d0}, {d1}, {d2}, {d3}
         fy = cam.fy,
         cx = cam.cx,
         cy = cam.cy,
-        d0 = coeffs[0],
-        d1 = coeffs[1],
-        d2 = coeffs[2],
-        d3 = coeffs[3],
     );
     write_file(&cam_dir.join("sensor.yaml"), &yaml)?;
     let mut csv = String::from("#timestamp [ns],filename\n");
@@ -169,9 +178,9 @@ pub fn write_tum(
     write_file(&dir.join("groundtruth.txt"), &tum_trajectory(seq))?;
     let cam = seq.camera();
     let calib = match cam.distortion {
-        vo_core::Distortion::RadTan { k1, k2, p1, p2 } => {
+        vo_core::Distortion::RadTan { k1, k2, p1, p2, k3 } => {
             format!(
-                "{} {} {} {} {k1} {k2} {p1} {p2}\n",
+                "{} {} {} {} {k1} {k2} {p1} {p2} {k3}\n",
                 cam.fx, cam.fy, cam.cx, cam.cy
             )
         }
@@ -179,7 +188,7 @@ pub fn write_tum(
     };
     write_file(
         &dir.join("calibration.txt"),
-        &format!("# fx fy cx cy [k1 k2 p1 p2]\n{calib}"),
+        &format!("# fx fy cx cy [k1 k2 p1 p2 k3]\n{calib}"),
     )?;
     Ok(dir.to_path_buf())
 }

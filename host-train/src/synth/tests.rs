@@ -96,6 +96,7 @@ fn rendered_points_land_where_the_camera_projects_them() {
             k2: 0.07395907,
             p1: 0.00019359,
             p2: 1.76187114e-05,
+            k3: 0.0,
         },
         ..Camera::pinhole(752, 480, 458.654, 457.296, 367.215, 248.375)
     };
