@@ -5,51 +5,42 @@
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use vo_core::testscene::{Room, Wall};
 use vo_core::{storage_bytes, Camera, Config, Decisions, ImageView, Se3, So3, Stage, Vec3, Vo};
 
-fn hash(a: i64, b: i64, c: i64) -> f64 {
-    let mut h = (a as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (b as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-        ^ (c as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
-    h ^= h >> 31;
-    h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    h ^= h >> 29;
-    (h & 0xFFFF) as f64 / 65535.0
-}
-
-fn shade(o: &Vec3, d: &Vec3) -> f64 {
-    let mut best = f64::MAX;
-    let mut val = 0.0;
-    for (axis, at, id) in [
-        (2usize, 12.0, 1i64),
-        (1, 1.5, 2),
-        (1, -2.5, 3),
-        (0, -3.5, 4),
-        (0, 3.5, 5),
-    ] {
-        if d[axis].abs() < 1e-12 {
-            continue;
-        }
-        let s = (at - o[axis]) / d[axis];
-        if s > 1e-6 && s < best {
-            let p = o + d * s;
-            let (u, v) = match axis {
-                0 => (p.z, p.y),
-                1 => (p.x, p.z),
-                _ => (p.x, p.y),
-            };
-            best = s;
-            let a = hash((u / 0.12).floor() as i64, (v / 0.12).floor() as i64, id);
-            let b = hash(
-                (u / 0.37).floor() as i64,
-                (v / 0.37).floor() as i64,
-                id + 17,
-            );
-            val = 40.0 + 150.0 * (0.6 * a + 0.4 * b);
-        }
-    }
-    val
-}
+/// A deeper room than the unit tests' (back wall at 12 m, walls at +-3.5 m),
+/// one ray per pixel.
+const ROOM: Room<'static> = Room {
+    walls: &[
+        Wall {
+            axis: 2,
+            at: 12.0,
+            id: 1,
+        },
+        Wall {
+            axis: 1,
+            at: 1.5,
+            id: 2,
+        },
+        Wall {
+            axis: 1,
+            at: -2.5,
+            id: 3,
+        },
+        Wall {
+            axis: 0,
+            at: -3.5,
+            id: 4,
+        },
+        Wall {
+            axis: 0,
+            at: 3.5,
+            id: 5,
+        },
+    ],
+    supersample: false,
+    ..vo_core::testscene::ROOM
+};
 
 fn pose(k: usize) -> Se3 {
     let t = k as f64 / 20.0;
@@ -64,18 +55,8 @@ fn pose(k: usize) -> Se3 {
 }
 
 fn render(cam: &Camera, p: &Se3) -> Vec<u8> {
-    let (w, h) = (cam.width as usize, cam.height as usize);
-    let mut img = vec![0u8; w * h];
-    for y in 0..h {
-        for x in 0..w {
-            let d = p.rotation.act(&Vec3::new(
-                (x as f64 - cam.cx) / cam.fx,
-                (y as f64 - cam.cy) / cam.fy,
-                1.0,
-            ));
-            img[y * w + x] = shade(&p.translation, &d) as u8;
-        }
-    }
+    let mut img = vec![0u8; cam.width as usize * cam.height as usize];
+    ROOM.render_into(cam, p, &mut img).expect("frame size");
     img
 }
 

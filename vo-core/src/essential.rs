@@ -12,6 +12,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::bearing::{validate_pairs, MIN_NORM};
 use crate::error::Error;
 use crate::geometry::{hat, Mat3, Se3, So3, Vec3};
+use crate::linalg::{lm_step, LmStep};
 use crate::ransac::{Estimator, Models};
 
 type Mat9 = SMatrix<f64, 9, 9>;
@@ -394,25 +395,33 @@ fn eigenvector(m: &Mat10, lambda: f64) -> Option<Vec10> {
     Some(v)
 }
 
+/// The pairs flagged in `mask` (all when `None`) as unit bearings, skipping
+/// pairs with a zero or non-finite bearing.
+fn unit_pairs<'a>(
+    fa: &'a [Vec3],
+    fb: &'a [Vec3],
+    mask: Option<&'a [bool]>,
+) -> impl Iterator<Item = (Vec3, Vec3)> + 'a {
+    fa.iter()
+        .zip(fb)
+        .enumerate()
+        .filter(move |(i, _)| mask.is_none_or(|m| m.get(*i).copied().unwrap_or(false)))
+        .filter_map(|(_, (pa, pb))| {
+            Some((
+                crate::bearing::normalised(pa)?,
+                crate::bearing::normalised(pb)?,
+            ))
+        })
+}
+
 /// Least-squares essential matrix of many correspondences (8-point on the
 /// normal equations), projected onto the essential manifold. Uses the
 /// correspondences where `mask` is true (all when `mask` is `None`).
 pub fn eight_point(fa: &[Vec3], fb: &[Vec3], mask: Option<&[bool]>) -> Option<Mat3> {
     let mut ata = Mat9::zeros();
     let mut count = 0usize;
-    for (i, (pa, pb)) in fa.iter().zip(fb.iter()).enumerate() {
-        if let Some(m) = mask {
-            if !m.get(i).copied().unwrap_or(false) {
-                continue;
-            }
-        }
-        // unit bearings weight every correspondence alike
-        let (Some(na), Some(nb)) = (
-            crate::bearing::normalised(pa),
-            crate::bearing::normalised(pb),
-        ) else {
-            continue;
-        };
+    // unit bearings weight every correspondence alike
+    for (na, nb) in unit_pairs(fa, fb, mask) {
         let row = epipolar_row(&na, &nb);
         ata += row * row.transpose();
         count += 1;
@@ -521,22 +530,13 @@ pub fn refine_relative_pose(
 ) -> Option<Se3> {
     type Mat5 = SMatrix<f64, 5, 5>;
     type Vec5 = SVector<f64, 5>;
-    let used = |i: usize| mask.is_none_or(|m| m.get(i).copied().unwrap_or(false));
     let cost_of = |pose: &Se3| {
         let e = essential_from_pose(pose);
         let mut cost = 0.0;
-        for (i, (pa, pb)) in fa.iter().zip(fb.iter()).enumerate() {
-            if !used(i) {
-                continue;
-            }
-            if let (Some(na), Some(nb)) = (
-                crate::bearing::normalised(pa),
-                crate::bearing::normalised(pb),
-            ) {
-                let (c, w) = sampson_parts(&e, &na, &nb);
-                if w > MIN_NORM {
-                    cost += (c / w) * (c / w);
-                }
+        for (na, nb) in unit_pairs(fa, fb, mask) {
+            let (c, w) = sampson_parts(&e, &na, &nb);
+            if w > MIN_NORM {
+                cost += (c / w) * (c / w);
             }
         }
         cost
@@ -565,16 +565,7 @@ pub fn refine_relative_pose(
         let mut h = Mat5::zeros();
         let mut g = Vec5::zeros();
         let mut count = 0usize;
-        for (i, (pa, pb)) in fa.iter().zip(fb.iter()).enumerate() {
-            if !used(i) {
-                continue;
-            }
-            let (Some(na), Some(nb)) = (
-                crate::bearing::normalised(pa),
-                crate::bearing::normalised(pb),
-            ) else {
-                continue;
-            };
+        for (na, nb) in unit_pairs(fa, fb, mask) {
             let (c, w) = sampson_parts(&e, &na, &nb);
             if !(w > MIN_NORM) {
                 continue;
@@ -588,35 +579,29 @@ pub fn refine_relative_pose(
         if count < 6 {
             return None;
         }
-        let mut improved = false;
-        for _ in 0..8 {
-            let mut hl = h;
-            for k in 0..5 {
-                hl[(k, k)] += lambda * (h[(k, k)] + 1e-12);
-            }
-            let Some(delta) = hl.cholesky().map(|c| c.solve(&(-g))) else {
-                lambda *= 10.0;
-                continue;
-            };
-            if !delta.iter().all(|v| v.is_finite()) {
-                return None;
-            }
+        // t is a unit vector and b1, b2 are orthogonal to it, so the new
+        // translation has length >= 1 and always normalises
+        let step = lm_step(&h, &g, &mut lambda, cost, |delta| {
             let rot = So3::exp(&Vec3::new(delta[0], delta[1], delta[2])) * pose.rotation;
             let tn = crate::bearing::normalised(&(t + b1 * delta[3] + b2 * delta[4]))?;
             let cand = Se3::new(rot, tn);
             let c = cost_of(&cand);
-            if c <= cost {
-                let done = cost - c <= 1e-14 * cost.max(1e-300);
-                pose = cand;
+            Some((cand, c))
+        });
+        match step {
+            LmStep::Accepted {
+                model,
+                cost: c,
+                converged,
+            } => {
+                pose = model;
                 cost = c;
-                lambda = (lambda * 0.1).max(1e-12);
-                improved = !done;
-                break;
+                if converged {
+                    break;
+                }
             }
-            lambda *= 10.0;
-        }
-        if !improved {
-            break;
+            LmStep::Rejected => break,
+            LmStep::NonFinite => return None,
         }
     }
     Some(pose)

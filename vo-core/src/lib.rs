@@ -58,8 +58,8 @@ pub mod twoview;
 pub mod umeyama;
 pub mod vo;
 
-#[cfg(test)]
-mod testscene;
+#[cfg(any(test, feature = "testscene"))]
+pub mod testscene;
 
 pub use camera::{Camera, Distortion};
 pub use config::{Config, InitMode, KeyframeHeuristic};

@@ -2,6 +2,10 @@
 //!
 //! Hand-written (plain arithmetic plus `libm::sqrt`) so every target computes
 //! bit-identical results and a singular system is an `Option`, never a panic.
+//! [`lm_step`] is the damping loop of the Levenberg-Marquardt refiners (on
+//! nalgebra's Cholesky, as they always were).
+
+use nalgebra::{SMatrix, SVector};
 
 /// Solve `A x = b` for a symmetric positive-definite `A` by Cholesky
 /// decomposition; `None` when `A` is not (numerically) positive definite.
@@ -66,6 +70,65 @@ pub fn symmetrize<const N: usize>(h: &mut [[f64; N]; N]) {
             h[a][b] = h[b][a];
         }
     }
+}
+
+/// Outcome of one [`lm_step`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LmStep<M> {
+    /// A damped step did not raise the cost.
+    Accepted {
+        /// The model after the step.
+        model: M,
+        /// Its cost.
+        cost: f64,
+        /// The decrease was negligible (relative 1e-14): stop iterating.
+        converged: bool,
+    },
+    /// No damping (8 tried) gave a step that lowers the cost.
+    Rejected,
+    /// The solve gave a non-finite step.
+    NonFinite,
+}
+
+/// One Levenberg-Marquardt step on the normal equations `h delta = -g`
+/// (the shared loop of the essential-matrix and absolute-pose refiners):
+/// up to 8 dampings `h + lambda (diag h + 1e-12)` are tried, `lambda` times
+/// 10 after each failure (system not positive definite, `candidate`
+/// returning `None`, or a cost above `cost`) and times 0.1 (at least 1e-12)
+/// after a success. `candidate(delta)` gives the model after the step and
+/// its cost, or `None` for an unusable step.
+pub fn lm_step<const N: usize, M>(
+    h: &SMatrix<f64, N, N>,
+    g: &SVector<f64, N>,
+    lambda: &mut f64,
+    cost: f64,
+    mut candidate: impl FnMut(&SVector<f64, N>) -> Option<(M, f64)>,
+) -> LmStep<M> {
+    for _ in 0..8 {
+        let mut hl = *h;
+        for k in 0..N {
+            hl[(k, k)] += *lambda * (h[(k, k)] + 1e-12);
+        }
+        let Some(delta) = hl.cholesky().map(|c| c.solve(&(-g))) else {
+            *lambda *= 10.0;
+            continue;
+        };
+        if !delta.iter().all(|v| v.is_finite()) {
+            return LmStep::NonFinite;
+        }
+        if let Some((model, c)) = candidate(&delta) {
+            if c <= cost {
+                *lambda = (*lambda * 0.1).max(1e-12);
+                return LmStep::Accepted {
+                    model,
+                    cost: c,
+                    converged: cost - c <= 1e-14 * cost.max(1e-300),
+                };
+            }
+        }
+        *lambda *= 10.0;
+    }
+    LmStep::Rejected
 }
 
 #[cfg(test)]

@@ -18,6 +18,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::bearing::{angle_between, is_finite, normalised, MIN_NORM};
 use crate::error::Error;
 use crate::geometry::{Mat3, Se3, Vec3, Vec6};
+use crate::linalg::{lm_step, LmStep};
 use crate::poly::{eval, real_roots, MAX_DEGREE};
 use crate::ransac::{ransac, Estimator, Models, RansacConfig, RansacResult};
 use crate::rng::Rng;
@@ -272,33 +273,24 @@ pub fn refine_pose(
     let mut lambda = 1e-6;
     for _ in 0..config.iterations {
         let (h, g, _, _) = linearise(&pose, true);
-        let mut improved = false;
-        for _ in 0..8 {
-            let mut hl = h;
-            for k in 0..6 {
-                hl[(k, k)] += lambda * (h[(k, k)] + 1e-12);
-            }
-            let Some(delta) = hl.cholesky().map(|c| c.solve(&(-g))) else {
-                lambda *= 10.0;
-                continue;
-            };
-            if !delta.iter().all(|v| v.is_finite()) {
-                break;
-            }
-            let cand = Se3::exp(&delta) * pose;
+        let step = lm_step(&h, &g, &mut lambda, cost, |delta| {
+            let cand = Se3::exp(delta) * pose;
             let (_, _, c, n) = linearise(&cand, false);
-            if n >= 3 && c <= cost {
-                let done = cost - c <= 1e-14 * cost.max(1e-300);
-                pose = Se3::new(cand.rotation.renormalized(), cand.translation);
+            (n >= 3).then(|| (Se3::new(cand.rotation.renormalized(), cand.translation), c))
+        });
+        match step {
+            LmStep::Accepted {
+                model,
+                cost: c,
+                converged,
+            } => {
+                pose = model;
                 cost = c;
-                lambda = (lambda * 0.1).max(1e-12);
-                improved = !done;
-                break;
+                if converged {
+                    break;
+                }
             }
-            lambda *= 10.0;
-        }
-        if !improved {
-            break;
+            LmStep::Rejected | LmStep::NonFinite => break,
         }
     }
     Ok(pose)

@@ -1,10 +1,11 @@
-//! A small ray-cast renderer of a textured box room and a VO recorder, so
-//! tests can build agent observations from real `vo_core::Vo` runs on
-//! synthetic frames with exact ground truth.
+//! A textured box room (rendered by `vo_core::testscene`) and a VO
+//! recorder, so tests can build agent observations from real `vo_core::Vo`
+//! runs on synthetic frames with exact ground truth.
 
 use agent_core::observation::Observation;
 use agent_core::{Pcg32, Rng};
 use vo_core::geometry::{Se3, So3, Vec3};
+use vo_core::testscene::{Room, Wall};
 use vo_core::{Camera, Config, Decisions, ImageView, Vo, GRID_CELL_SIZES};
 
 pub const W: usize = 376;
@@ -14,69 +15,53 @@ pub fn camera() -> Camera {
     Camera::pinhole(W as u32, H as u32, 300.0, 300.0, 187.5, 119.5)
 }
 
-fn hash(a: i64, b: i64, c: i64) -> f64 {
-    let mut h = (a as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (b as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-        ^ (c as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
-    h ^= h >> 31;
-    h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    h ^= h >> 29;
-    (h & 0xFFFF) as f64 / 65535.0
-}
+/// A closed room x in [-3, 3], y in [-2.5, 1.5], z in [-2, 9] (front and
+/// back walls, so every view sees texture), one ray per pixel.
+const ROOM: Room<'static> = Room {
+    walls: &[
+        Wall {
+            axis: 2,
+            at: 9.0,
+            id: 1,
+        },
+        Wall {
+            axis: 2,
+            at: -2.0,
+            id: 6,
+        },
+        Wall {
+            axis: 1,
+            at: 1.5,
+            id: 2,
+        },
+        Wall {
+            axis: 1,
+            at: -2.5,
+            id: 3,
+        },
+        Wall {
+            axis: 0,
+            at: -3.0,
+            id: 4,
+        },
+        Wall {
+            axis: 0,
+            at: 3.0,
+            id: 5,
+        },
+    ],
+    fine: 0.11,
+    coarse: 0.41,
+    coarse_seed: 31,
+    base: 35.0,
+    gain: 160.0,
+    supersample: false,
+};
 
-/// Two-scale random mosaic per wall.
-fn texture(u: f64, v: f64, wall: i64) -> f64 {
-    let a = hash((u / 0.11).floor() as i64, (v / 0.11).floor() as i64, wall);
-    let b = hash(
-        (u / 0.41).floor() as i64,
-        (v / 0.41).floor() as i64,
-        wall + 31,
-    );
-    35.0 + 160.0 * (0.6 * a + 0.4 * b)
-}
-
-/// Intensity along the ray `o + s d` in a room x in [-3, 3], y in [-2.5,
-/// 1.5], z in [-2, 9].
-fn shade(o: &Vec3, d: &Vec3) -> f64 {
-    let mut best = f64::MAX;
-    let mut val = 0.0;
-    for (axis, at, id) in [
-        (2, 9.0, 1),
-        (2, -2.0, 6),
-        (1, 1.5, 2),
-        (1, -2.5, 3),
-        (0, -3.0, 4),
-        (0, 3.0, 5),
-    ] {
-        if d[axis].abs() < 1e-12 {
-            continue;
-        }
-        let s = (at - o[axis]) / d[axis];
-        if s > 1e-6 && s < best {
-            let p = o + d * s;
-            let (u, v) = match axis {
-                0 => (p.z, p.y),
-                1 => (p.x, p.z),
-                _ => (p.x, p.y),
-            };
-            best = s;
-            val = texture(u, v, id);
-        }
-    }
-    val
-}
-
-/// The view from `t_w_c`, one ray per pixel.
+/// The view from `t_w_c`.
 pub fn render(cam: &Camera, t_w_c: &Se3) -> Vec<u8> {
     let mut img = vec![0u8; W * H];
-    for y in 0..H {
-        for x in 0..W {
-            let xn = (x as f64 - cam.cx) / cam.fx;
-            let yn = (y as f64 - cam.cy) / cam.fy;
-            let d = t_w_c.rotation.act(&Vec3::new(xn, yn, 1.0));
-            img[y * W + x] = shade(&t_w_c.translation, &d).clamp(0.0, 255.0) as u8;
-        }
-    }
+    ROOM.render_into(cam, t_w_c, &mut img).expect("frame size");
     img
 }
 
