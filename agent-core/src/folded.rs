@@ -31,14 +31,18 @@ pub struct KeypointFold {
 
 /// Working memory of the fast paths for `K` keypoints: fixed, caller-owned
 /// (e.g. a `static`), reused across calls, shared by the folded f32 and the
-/// int8 paths. [`Scratch::BYTES`] is `16 K + 3,600` bytes: 2,880 bytes of
-/// per-keypoint buffer plus 2,400 bytes of f32 and 1,200 of int16 layer
-/// buffers, 6,480 bytes for `K = 180`. The forward functions add about 1 KiB of stack
+/// int8 paths. [`Scratch::BYTES`] is `80 K + 3,600` bytes: 14,400 bytes of
+/// per-keypoint buffers (`y` and the 16 scores) plus 2,400 bytes of f32 and
+/// 1,200 of int16 layer buffers, 18,000 bytes for `K = 180`. The forward
+/// functions add about 1 KiB of stack
 /// (the 16 x 4 pooling accumulators and 24 statistics).
 #[derive(Clone, Debug)]
 pub struct Scratch<const K: usize = DEFAULT_KEYPOINTS> {
     /// Per keypoint `y_j = (r_j x_j, r_j)`.
     pub(crate) y: [[f32; KP_FEATURES + 1]; K],
+    /// Per keypoint attention scores (the max pass computes them, the
+    /// pooling pass reuses them instead of recomputing 64 multiply-adds).
+    pub(crate) s: [[f32; N_QH]; K],
     /// First-layer input `[s; ybar]`.
     pub(crate) t: [f32; FOLDED_IN],
     /// Hidden activations.
@@ -61,6 +65,7 @@ impl<const K: usize> Scratch<K> {
     pub const fn new() -> Self {
         Scratch {
             y: [[0.0; KP_FEATURES + 1]; K],
+            s: [[0.0; N_QH]; K],
             t: [0.0; FOLDED_IN],
             h1: [0.0; HIDDEN],
             h2: [0.0; HIDDEN],
@@ -146,6 +151,7 @@ impl KeypointFold {
         &self,
         obs: &Observation<K>,
         ys: &mut [[f32; KP_FEATURES + 1]; K],
+        scores: &mut [[f32; N_QH]; K],
         out: &mut [f32; N_QH * (KP_FEATURES + 1)],
     ) -> bool {
         *out = [0.0; N_QH * (KP_FEATURES + 1)];
@@ -154,19 +160,18 @@ impl KeypointFold {
             return false;
         }
         let mut max = [f32::NEG_INFINITY; N_QH];
-        for (j, yj) in ys.iter_mut().enumerate().take(n) {
+        for (j, (yj, sj)) in ys.iter_mut().zip(scores.iter_mut()).enumerate().take(n) {
             *yj = self.y(&keypoint_input(obs, j));
-            let s = self.scores(yj);
-            for (m, v) in max.iter_mut().zip(s) {
-                *m = m.max(v);
+            *sj = self.scores(yj);
+            for (m, v) in max.iter_mut().zip(sj.iter()) {
+                *m = m.max(*v);
             }
         }
         let mut sum = [0.0f32; N_QH];
         let mut acc = [[0.0f32; N_QH]; KP_FEATURES + 1];
-        for yj in ys.iter().take(n) {
-            let s = self.scores(yj);
+        for (yj, s) in ys.iter().zip(scores.iter()).take(n) {
             let mut w = [0.0f32; N_QH];
-            for ((wv, sv), m) in w.iter_mut().zip(s).zip(max) {
+            for ((wv, &sv), m) in w.iter_mut().zip(s).zip(max) {
                 *wv = crate::math::exp_softmax(sv - m);
             }
             for (tot, wv) in sum.iter_mut().zip(w) {
@@ -381,7 +386,7 @@ impl FoldedF32 {
     ) -> bool {
         let stats = self.normaliser.apply(&obs.stats);
         let mut ybar = [0.0f32; N_QH * (KP_FEATURES + 1)];
-        let any = self.kp.pool(obs, &mut scratch.y, &mut ybar);
+        let any = self.kp.pool(obs, &mut scratch.y, &mut scratch.s, &mut ybar);
         scratch.t[..N_STATS].copy_from_slice(&stats);
         scratch.t[N_STATS..].copy_from_slice(&ybar);
         any

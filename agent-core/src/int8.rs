@@ -485,13 +485,58 @@ pub fn quantize_int8(
 }
 
 /// Integer dot product of int8 weights with int16 activations (int32
-/// accumulation: at most 88 * 127 * 32767 < 2^31).
+/// accumulation: at most 256 * 127 * 32767 < 2^31, so the sum is exact and
+/// its order free).
+///
+/// Written for the auto-vectoriser: each fixed-size block is one
+/// `i8 x i16 -> i32` reduction, which LLVM lowers on x86-64 (SSE2) to
+/// sign-extension plus `pmaddwd` (8 products and pairwise sums per
+/// instruction) and one horizontal add per block; the plain iterator form
+/// interleaved zeros and used half of each `pmaddwd`. 32-element blocks
+/// were fastest on the host (16 and 64 lose to shuffles / spills), 8-element
+/// blocks take the rest of the 88-input first layer. On Cortex-M the same
+/// code compiles to scalar `SMLABB`-style multiply-accumulates.
 #[inline]
 fn dot_i8_i16(a: &[i8], b: &[i16]) -> i32 {
-    a.iter()
-        .zip(b)
-        .map(|(&x, &y)| i32::from(x) * i32::from(y))
-        .sum()
+    let split = (a.len().min(b.len()) / BLOCK) * BLOCK;
+    let (a_blocks, a_rest) = a.split_at(split);
+    let (b_blocks, b_rest) = b.split_at(split);
+    let mut s = 0i32;
+    for (wa, xa) in a_blocks
+        .chunks_exact(BLOCK)
+        .zip(b_blocks.chunks_exact(BLOCK))
+    {
+        s = s.wrapping_add(block_dot::<BLOCK>(wa, xa));
+    }
+    let wc = a_rest.chunks_exact(TAIL_BLOCK);
+    let xc = b_rest.chunks_exact(TAIL_BLOCK);
+    let (wr, xr) = (wc.remainder(), xc.remainder());
+    for (wa, xa) in wc.zip(xc) {
+        s = s.wrapping_add(block_dot::<TAIL_BLOCK>(wa, xa));
+    }
+    for (&w, &x) in wr.iter().zip(xr) {
+        s = s.wrapping_add(i32::from(w) * i32::from(x));
+    }
+    s
+}
+
+/// Block length of [`dot_i8_i16`].
+const BLOCK: usize = 32;
+/// Block length of the remainder in [`dot_i8_i16`].
+const TAIL_BLOCK: usize = 8;
+
+/// One fixed-length block of [`dot_i8_i16`] (slices of length `N`; other
+/// lengths give 0, which the callers never pass).
+#[inline(always)]
+fn block_dot<const N: usize>(w: &[i8], x: &[i16]) -> i32 {
+    let (Ok(w), Ok(x)) = (<&[i8; N]>::try_from(w), <&[i16; N]>::try_from(x)) else {
+        return 0;
+    };
+    let mut t = 0i32;
+    for (&wv, &xv) in w.iter().zip(x) {
+        t = t.wrapping_add(i32::from(wv) * i32::from(xv));
+    }
+    t
 }
 
 /// Hidden layer: int8 in, int8 out, ReLU in the clamp.
@@ -543,7 +588,7 @@ impl ModelInt8 {
     ) -> [f32; N_LOGITS] {
         let stats = self.header.normaliser.apply(&obs.stats);
         let mut ybar = [0.0f32; N_QH * (KP_FEATURES + 1)];
-        let any = self.kp.pool(obs, &mut scratch.y, &mut ybar);
+        let any = self.kp.pool(obs, &mut scratch.y, &mut scratch.s, &mut ybar);
         let t = stats.iter().chain(&ybar);
         for ((q, &x), inv) in scratch.qt.iter_mut().zip(t).zip(&self.in_inv_scale) {
             *q = libm::roundf((x * inv).clamp(-I16_MAX, I16_MAX)) as i16;

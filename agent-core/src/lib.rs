@@ -82,7 +82,7 @@
 //!   95 KiB of weights instead of 361 KiB.
 //!
 //! Working memory of the fast paths: one caller-owned [`Scratch`]
-//! (`Scratch::<180>::BYTES` = 6,480 bytes) plus about 1 KiB of stack.
+//! (`Scratch::<180>::BYTES` = 18,000 bytes) plus about 1 KiB of stack.
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]

@@ -57,7 +57,11 @@ fn folded_zero_keypoints_use_plain_bias() {
 #[test]
 fn scratch_is_small() {
     println!("Scratch<180> = {} bytes", Scratch::<180>::BYTES);
-    assert_eq!(Scratch::<180>::BYTES, 180 * 16 + (88 + 256 + 256) * 6);
+    // per keypoint y (4 f32) and the 16 scores (16 f32)
+    assert_eq!(
+        Scratch::<180>::BYTES,
+        180 * (16 + 64) + (88 + 256 + 256) * 6
+    );
 }
 
 /// Rank-deficient encoder weights (a zero column, a column parallel to

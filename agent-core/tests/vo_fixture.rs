@@ -19,19 +19,64 @@ fn normaliser_of(obs: &[Observation]) -> Normaliser {
     n
 }
 
-/// Records `runs` VO runs of `frames` frames on rendered frames and checks int8
-/// against f32 on them (calibration on separate runs).
-fn agreement(calib_runs: u64, runs: u64, frames: usize, min_rate: f64) {
+/// Observations of the runs with seeds `first..`, `frames` frames each,
+/// until at least `min_obs` are recorded or `max_runs` runs are done. Runs
+/// are recorded `threads` at a time and appended in seed order, so the
+/// result does not depend on `threads`.
+fn record_runs(
+    first: u64,
+    max_runs: u64,
+    min_obs: usize,
+    frames: usize,
+    threads: u64,
+) -> (Vec<Observation>, u64) {
+    let mut out = Vec::new();
+    let mut next = first;
+    while out.len() < min_obs && next < first + max_runs {
+        let batch: Vec<u64> = (next..(next + threads).min(first + max_runs)).collect();
+        next += batch.len() as u64;
+        let recorded: Vec<Vec<Observation>> = std::thread::scope(|sc| {
+            let handles: Vec<_> = batch
+                .iter()
+                .map(|&s| {
+                    std::thread::Builder::new()
+                        .stack_size(64 << 20)
+                        .spawn_scoped(sc, move || room::record(s, frames, 0.2))
+                        .expect("spawn recorder")
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("recorder panicked"))
+                .collect()
+        });
+        out.extend(recorded.into_iter().flatten());
+    }
+    (out, next - first)
+}
+
+/// Records VO runs of `frames` frames on rendered frames (`calib_runs`
+/// calibration runs; test runs until `min_obs` observations or `max_runs`
+/// runs) and checks int8 against f32 on them.
+fn agreement(
+    calib_runs: u64,
+    max_runs: u64,
+    min_obs: usize,
+    frames: usize,
+    min_rate: f64,
+    threads: u64,
+) {
     let t0 = std::time::Instant::now();
-    let calib: Vec<Observation> = (0..calib_runs)
-        .flat_map(|s| room::record(1000 + s, frames, 0.2))
-        .collect();
-    let test: Vec<Observation> = (0..runs)
-        .flat_map(|s| room::record(s, frames, 0.2))
-        .collect();
+    let (calib, _) = record_runs(1000, calib_runs, usize::MAX, frames, threads);
+    let (test, runs) = record_runs(0, max_runs, min_obs, frames, threads);
+    assert!(
+        test.len() >= min_obs,
+        "{} observations from {runs} runs",
+        test.len()
+    );
     let kps: Vec<usize> = test.iter().map(|o| o.keypoints.len()).collect();
     println!(
-        "recorded {} calibration + {} test observations in {:.1} s; keypoints min {} mean {:.1} max {}",
+        "recorded {} calibration + {} test observations ({runs} runs) in {:.1} s; keypoints min {} mean {:.1} max {}",
         calib.len(),
         test.len(),
         t0.elapsed().as_secs_f64(),
@@ -79,22 +124,28 @@ fn agreement(calib_runs: u64, runs: u64, frames: usize, min_rate: f64) {
 /// A short recording (2 runs of 100 frames, about 100 agent steps; about
 /// 25 s on the shared 2-core host), in the default test run. With so few
 /// observations one disagreement is 1%, so the floor here is 97%; the
-/// ignored test below checks 99% on about 10,000.
+/// ignored test below checks 99% on 10,000.
 #[test]
 fn int8_agrees_on_recorded_vo_observations() {
-    big_stack(|| agreement(1, 2, 100, 0.97));
+    big_stack(|| agreement(1, 2, 80, 100, 0.97, 1));
 }
 
-/// The full check: about 10,000 recorded VO observations from 80
-/// runs of 300 frames (about 30 minutes on the shared 2-core host; set
-/// `AGENT_VO_RUNS` for fewer runs). Run with
-/// `cargo test --release -p agent-core --test vo_fixture -- --ignored --nocapture`.
+/// The full check: at least 10,000 recorded VO observations (runs
+/// of 300 frames until 10,000 are recorded, about 70 runs; 6 calibration
+/// runs), 99% bound. About 25 minutes on the shared 2-core host with 2
+/// recording threads; `AGENT_VO_OBS` sets another observation count,
+/// `AGENT_VO_THREADS` the threads (the result does not depend on them). Run
+/// with `cargo test --release -p agent-core --test vo_fixture -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn int8_agrees_on_10k_recorded_vo_observations() {
-    let runs = std::env::var("AGENT_VO_RUNS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(80);
-    big_stack(move || agreement(6, runs, 300, 0.99));
+    let env = |k: &str, d: u64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let obs = env("AGENT_VO_OBS", 10_000) as usize;
+    let threads = env("AGENT_VO_THREADS", 2).max(1);
+    big_stack(move || agreement(6, 200, obs, 300, 0.99, threads));
 }
