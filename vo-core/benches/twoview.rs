@@ -9,30 +9,12 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use vo_core::essential::{five_point, EssentialEstimator};
 use vo_core::pnp::absolute_pose_ransac;
 use vo_core::ransac::{ransac, Models, RansacConfig};
+use vo_core::testutil::{noisy, random_point, random_unit};
 use vo_core::twoview::{two_view_init, TwoViewConfig};
 use vo_core::{Rng, Se3, So3, Vec3};
 
 const N: usize = 200;
 const SIGMA: f64 = 1.0 / 500.0;
-
-fn unit(rng: &mut Rng) -> Vec3 {
-    loop {
-        let v = Vec3::new(
-            rng.uniform_range(-1.0, 1.0),
-            rng.uniform_range(-1.0, 1.0),
-            rng.uniform_range(-1.0, 1.0),
-        );
-        let n = v.norm();
-        if n > 0.1 && n <= 1.0 {
-            return v / n;
-        }
-    }
-}
-
-fn noisy(rng: &mut Rng, f: &Vec3) -> Vec3 {
-    let d = Vec3::new(rng.gaussian(), rng.gaussian(), rng.gaussian()) * SIGMA;
-    (f + (d - f * f.dot(&d))).normalize()
-}
 
 /// Points of frame a, bearings in a and b (30% of b replaced by outliers).
 fn scene(rng: &mut Rng) -> (Se3, Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
@@ -41,24 +23,15 @@ fn scene(rng: &mut Rng) -> (Se3, Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
         Vec3::new(0.4, 0.05, 0.3),
     );
     let (mut pts, mut a, mut b) = (Vec::new(), Vec::new(), Vec::new());
-    while pts.len() < N {
-        let z = rng.uniform_range(2.0, 8.0);
-        let p = Vec3::new(
-            rng.uniform_range(-0.6, 0.6) * z,
-            rng.uniform_range(-0.6, 0.6) * z,
-            z,
-        );
+    for i in 0..N {
+        let p = random_point(rng, &pose);
         let pb = pose.transform(&p);
-        if pb.z < 0.5 {
-            continue;
-        }
-        let i = pts.len();
         pts.push(p);
-        a.push(noisy(rng, &p.normalize()));
+        a.push(noisy(rng, &p.normalize(), SIGMA));
         b.push(if i % 10 < 3 {
-            unit(rng)
+            random_unit(rng)
         } else {
-            noisy(rng, &pb.normalize())
+            noisy(rng, &pb.normalize(), SIGMA)
         });
     }
     (pose, pts, a, b)
@@ -107,9 +80,9 @@ fn bench(c: &mut Criterion) {
         .enumerate()
         .map(|(i, p)| {
             if i % 10 < 3 {
-                unit(&mut rng)
+                random_unit(&mut rng)
             } else {
-                noisy(&mut rng, &pose.transform(p).normalize())
+                noisy(&mut rng, &pose.transform(p).normalize(), SIGMA)
             }
         })
         .collect();

@@ -12,31 +12,11 @@ use vo_core::{storage_bytes, Camera, Config, Decisions, ImageView, Se3, So3, Sta
 /// one ray per pixel.
 const ROOM: Room<'static> = Room {
     walls: &[
-        Wall {
-            axis: 2,
-            at: 12.0,
-            id: 1,
-        },
-        Wall {
-            axis: 1,
-            at: 1.5,
-            id: 2,
-        },
-        Wall {
-            axis: 1,
-            at: -2.5,
-            id: 3,
-        },
-        Wall {
-            axis: 0,
-            at: -3.5,
-            id: 4,
-        },
-        Wall {
-            axis: 0,
-            at: 3.5,
-            id: 5,
-        },
+        Wall::new(2, 12.0, 1),
+        Wall::new(1, 1.5, 2),
+        Wall::new(1, -2.5, 3),
+        Wall::new(0, -3.5, 4),
+        Wall::new(0, 3.5, 5),
     ],
     supersample: false,
     ..vo_core::testscene::ROOM

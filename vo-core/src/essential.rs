@@ -13,7 +13,7 @@ use crate::bearing::{validate_pairs, MIN_NORM};
 use crate::error::Error;
 use crate::geometry::{hat, Mat3, Se3, So3, Vec3};
 use crate::linalg::{lm_step, LmStep};
-use crate::ransac::{Estimator, Models};
+use crate::ransac::{pair_residual, sample_pairs, Estimator, Models};
 
 type Mat9 = SMatrix<f64, 9, 9>;
 type Mat10 = SMatrix<f64, 10, 10>;
@@ -644,25 +644,14 @@ impl Estimator for EssentialEstimator<'_> {
     }
 
     fn fit_minimal(&self, sample: &[usize], out: &mut Models<Mat3>) {
-        let mut fa = [Vec3::zeros(); 5];
-        let mut fb = [Vec3::zeros(); 5];
-        for (k, &i) in sample.iter().take(5).enumerate() {
-            match (self.a.get(i), self.b.get(i)) {
-                (Some(pa), Some(pb)) => {
-                    fa[k] = *pa;
-                    fb[k] = *pb;
-                }
-                _ => return,
-            }
-        }
+        let Some((fa, fb)) = sample_pairs::<5, Vec3>(sample, self.a, self.b) else {
+            return;
+        };
         five_point(&fa, &fb, out);
     }
 
     fn residual(&self, model: &Mat3, i: usize) -> f64 {
-        match (self.a.get(i), self.b.get(i)) {
-            (Some(pa), Some(pb)) => epipolar_residual(model, pa, pb),
-            _ => f64::INFINITY,
-        }
+        pair_residual(self.a, self.b, i, |x, y| epipolar_residual(model, x, y))
     }
 
     fn refine(&self, model: &Mat3, inliers: &[bool]) -> Option<Mat3> {

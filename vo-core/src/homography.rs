@@ -13,7 +13,7 @@ use nalgebra::SMatrix;
 use crate::bearing::{angle_between, normalised, validate_pairs, MIN_NORM};
 use crate::error::Error;
 use crate::geometry::{Mat3, Se3, So3, Vec3};
-use crate::ransac::{Estimator, Models};
+use crate::ransac::{pair_residual, sample_pairs, Estimator, Models};
 
 type Mat9 = SMatrix<f64, 9, 9>;
 type Row9 = SMatrix<f64, 1, 9>;
@@ -340,27 +340,16 @@ impl Estimator for HomographyEstimator<'_> {
     }
 
     fn fit_minimal(&self, sample: &[usize], out: &mut Models<Homography>) {
-        let mut fa = [Vec3::zeros(); 4];
-        let mut fb = [Vec3::zeros(); 4];
-        for (k, &i) in sample.iter().take(4).enumerate() {
-            match (self.a.get(i), self.b.get(i)) {
-                (Some(pa), Some(pb)) => {
-                    fa[k] = *pa;
-                    fb[k] = *pb;
-                }
-                _ => return,
-            }
-        }
+        let Some((fa, fb)) = sample_pairs::<4, Vec3>(sample, self.a, self.b) else {
+            return;
+        };
         if let Some(h) = four_point(&fa, &fb) {
             let _ = out.push(h);
         }
     }
 
     fn residual(&self, model: &Homography, i: usize) -> f64 {
-        match (self.a.get(i), self.b.get(i)) {
-            (Some(pa), Some(pb)) => model.residual(pa, pb),
-            _ => f64::INFINITY,
-        }
+        pair_residual(self.a, self.b, i, |x, y| model.residual(x, y))
     }
 
     fn refine(&self, _model: &Homography, inliers: &[bool]) -> Option<Homography> {

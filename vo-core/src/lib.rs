@@ -51,8 +51,8 @@ pub mod pyramid;
 pub mod ransac;
 pub mod report;
 pub mod rng;
-#[cfg(test)]
-mod testutil;
+#[cfg(any(test, feature = "testscene"))]
+pub mod testutil;
 pub mod triangulation;
 pub mod twoview;
 pub mod umeyama;

@@ -20,7 +20,9 @@ use crate::error::Error;
 use crate::geometry::{Mat3, Se3, Vec3, Vec6};
 use crate::linalg::{lm_step, LmStep};
 use crate::poly::{eval, real_roots, MAX_DEGREE};
-use crate::ransac::{ransac, Estimator, Models, RansacConfig, RansacResult};
+use crate::ransac::{
+    pair_residual, ransac, sample_pairs, Estimator, Models, RansacConfig, RansacResult,
+};
 use crate::rng::Rng;
 use crate::umeyama::umeyama;
 
@@ -334,25 +336,16 @@ impl Estimator for PnpEstimator<'_> {
     }
 
     fn fit_minimal(&self, sample: &[usize], out: &mut Models<Se3>) {
-        let mut x = [Vec3::zeros(); 3];
-        let mut f = [Vec3::zeros(); 3];
-        for (k, &i) in sample.iter().take(3).enumerate() {
-            match (self.points.get(i), self.bearings.get(i)) {
-                (Some(p), Some(b)) => {
-                    x[k] = *p;
-                    f[k] = *b;
-                }
-                _ => return,
-            }
-        }
+        let Some((x, f)) = sample_pairs::<3, Vec3>(sample, self.points, self.bearings) else {
+            return;
+        };
         p3p(&x, &f, out);
     }
 
     fn residual(&self, model: &Se3, i: usize) -> f64 {
-        match (self.points.get(i), self.bearings.get(i)) {
-            (Some(p), Some(f)) => bearing_error(model, p, f),
-            _ => f64::INFINITY,
-        }
+        pair_residual(self.points, self.bearings, i, |x, y| {
+            bearing_error(model, x, y)
+        })
     }
 
     fn refine(&self, model: &Se3, inliers: &[bool]) -> Option<Se3> {

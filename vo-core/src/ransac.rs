@@ -48,6 +48,34 @@ pub trait Estimator {
     fn refine(&self, model: &Self::Model, inliers: &[bool]) -> Option<Self::Model>;
 }
 
+/// The correspondences `(a[i], b[i])` of a minimal sample as fixed arrays
+/// (the first `S` indices; unused slots stay zero); `None` when an index is
+/// out of range. The shared gathering step of the pairwise estimators'
+/// [`Estimator::fit_minimal`].
+pub fn sample_pairs<const S: usize, T: Copy + Default>(
+    sample: &[usize],
+    a: &[T],
+    b: &[T],
+) -> Option<([T; S], [T; S])> {
+    let mut sa = [T::default(); S];
+    let mut sb = [T::default(); S];
+    for (k, &i) in sample.iter().take(S).enumerate() {
+        sa[k] = *a.get(i)?;
+        sb[k] = *b.get(i)?;
+    }
+    Some((sa, sb))
+}
+
+/// `f(a[i], b[i])`, or `f64::INFINITY` when `i` is out of range: the shared
+/// [`Estimator::residual`] of the pairwise estimators.
+#[inline]
+pub fn pair_residual<T>(a: &[T], b: &[T], i: usize, f: impl FnOnce(&T, &T) -> f64) -> f64 {
+    match (a.get(i), b.get(i)) {
+        (Some(x), Some(y)) => f(x, y),
+        _ => f64::INFINITY,
+    }
+}
+
 /// RANSAC parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RansacConfig {

@@ -20,6 +20,13 @@ pub struct Wall {
     pub id: i64,
 }
 
+impl Wall {
+    /// The wall `p[axis] = at` with texture seed `id`.
+    pub const fn new(axis: usize, at: f64, id: i64) -> Self {
+        Wall { axis, at, id }
+    }
+}
+
 /// A room of walls with a two-scale random mosaic texture: intensity
 /// `base + gain (0.6 a + 0.4 b)`, `a` and `b` uniform in `[0, 1]` per square
 /// of side `fine` and `coarse` metres (the coarse squares use the seed `id +
@@ -47,31 +54,11 @@ pub struct Room<'a> {
 /// side walls x = +-3, 2 x 2 supersampled.
 pub const ROOM: Room<'static> = Room {
     walls: &[
-        Wall {
-            axis: 2,
-            at: 8.0,
-            id: 1,
-        },
-        Wall {
-            axis: 1,
-            at: 1.5,
-            id: 2,
-        },
-        Wall {
-            axis: 1,
-            at: -2.5,
-            id: 3,
-        },
-        Wall {
-            axis: 0,
-            at: -3.0,
-            id: 4,
-        },
-        Wall {
-            axis: 0,
-            at: 3.0,
-            id: 5,
-        },
+        Wall::new(2, 8.0, 1),
+        Wall::new(1, 1.5, 2),
+        Wall::new(1, -2.5, 3),
+        Wall::new(0, -3.0, 4),
+        Wall::new(0, 3.0, 5),
     ],
     fine: 0.12,
     coarse: 0.37,

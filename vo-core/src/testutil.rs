@@ -1,4 +1,5 @@
-//! Synthetic scenes with exact ground truth for the geometry tests.
+//! Synthetic scenes with exact ground truth for the geometry tests and
+//! benchmarks (other crates: the `testscene` feature).
 
 use crate::geometry::{Se3, So3, Vec3};
 use crate::Rng;

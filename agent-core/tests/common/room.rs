@@ -19,36 +19,12 @@ pub fn camera() -> Camera {
 /// back walls, so every view sees texture), one ray per pixel.
 const ROOM: Room<'static> = Room {
     walls: &[
-        Wall {
-            axis: 2,
-            at: 9.0,
-            id: 1,
-        },
-        Wall {
-            axis: 2,
-            at: -2.0,
-            id: 6,
-        },
-        Wall {
-            axis: 1,
-            at: 1.5,
-            id: 2,
-        },
-        Wall {
-            axis: 1,
-            at: -2.5,
-            id: 3,
-        },
-        Wall {
-            axis: 0,
-            at: -3.0,
-            id: 4,
-        },
-        Wall {
-            axis: 0,
-            at: 3.0,
-            id: 5,
-        },
+        Wall::new(2, 9.0, 1),
+        Wall::new(2, -2.0, 6),
+        Wall::new(1, 1.5, 2),
+        Wall::new(1, -2.5, 3),
+        Wall::new(0, -3.0, 4),
+        Wall::new(0, 3.0, 5),
     ],
     fine: 0.11,
     coarse: 0.41,
