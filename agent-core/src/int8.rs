@@ -539,7 +539,7 @@ fn block_dot<const N: usize>(w: &[i8], x: &[i16]) -> i32 {
     t
 }
 
-/// Hidden layer: int8 in, int8 out, ReLU in the clamp.
+/// Hidden layer: int8 weights, int16 in and out, ReLU in the clamp.
 #[inline]
 fn hidden_i8<const I: usize, const O: usize>(
     w: &[[i8; I]; O],
@@ -548,10 +548,26 @@ fn hidden_i8<const I: usize, const O: usize>(
     x: &[i16; I],
     y: &mut [i16; O],
 ) {
-    for (((yo, row), m), a) in y.iter_mut().zip(w).zip(mul).zip(add) {
-        let v = (*m * dot_i8_i16(row, x) as f32 + a).clamp(0.0, I16_MAX);
+    // dot products first, then one requantisation loop that vectorises
+    // (the same operations per element as interleaving them)
+    let mut acc = [0i32; O];
+    for (s, row) in acc.iter_mut().zip(w) {
+        *s = dot_i8_i16(row, x);
+    }
+    for (((yo, &s), m), a) in y.iter_mut().zip(&acc).zip(mul).zip(add) {
+        let v = (*m * s as f32 + a).clamp(0.0, I16_MAX);
         *yo = (v + 0.5) as i16;
     }
+}
+
+/// `libm::roundf(v) as i16` (half away from zero) for `|v| <= 32767` or NaN
+/// (0), without the libm call, so the input quantisation vectorises:
+/// `t = trunc(v)` and `v - t` are exact below 2^23.
+#[inline(always)]
+fn round_i16(v: f32) -> i16 {
+    let t = v as i32;
+    let f = v - t as f32;
+    (t + i32::from(f >= 0.5) - i32::from(f <= -0.5)) as i16
 }
 
 impl ModelInt8 {
@@ -591,19 +607,10 @@ impl ModelInt8 {
         let any = self.kp.pool(obs, &mut scratch.y, &mut scratch.s, &mut ybar);
         let t = stats.iter().chain(&ybar);
         for ((q, &x), inv) in scratch.qt.iter_mut().zip(t).zip(&self.in_inv_scale) {
-            *q = libm::roundf((x * inv).clamp(-I16_MAX, I16_MAX)) as i16;
+            *q = round_i16((x * inv).clamp(-I16_MAX, I16_MAX));
         }
         let add1 = if any { &self.add1_kp } else { &self.add1 };
-        for (((yo, row), m), a) in scratch
-            .q1
-            .iter_mut()
-            .zip(&self.w1)
-            .zip(&self.mul1)
-            .zip(add1)
-        {
-            let v = (*m * dot_i8_i16(row, &scratch.qt) as f32 + a).clamp(0.0, I16_MAX);
-            *yo = (v + 0.5) as i16;
-        }
+        hidden_i8(&self.w1, &self.mul1, add1, &scratch.qt, &mut scratch.q1);
         hidden_i8(
             &self.w2,
             &self.mul2,
@@ -724,4 +731,41 @@ pub fn decode_int8(bytes: &[u8], model: &mut ModelInt8) -> Result<(), Error> {
     model.header = header;
     model.kp.ln_eps = header.layer_norm_eps;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_i16_is_roundf() {
+        let check = |v: f32| {
+            let want = libm::roundf(v) as i16;
+            assert_eq!(round_i16(v), want, "{v:e} ({:#x})", v.to_bits());
+        };
+        for v in [
+            0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, 32767.0, -32767.0, 32766.5,
+        ] {
+            check(v);
+        }
+        check(f32::NAN);
+        // both neighbours of every half in a range, and a sweep of the range
+        for k in -2000..2000 {
+            let h = k as f32 + 0.5;
+            check(h);
+            check(f32::from_bits(h.to_bits() + 1));
+            check(f32::from_bits(h.to_bits() - 1));
+        }
+        for h in [0.5f32, 16383.5, 32766.5, -32766.5] {
+            check(f32::from_bits(h.to_bits() + 1));
+            check(f32::from_bits(h.to_bits() - 1));
+        }
+        let mut x = 0x1234_5678u32;
+        for _ in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            check((x as f32 / u32::MAX as f32 - 0.5) * 2.0 * 32767.0);
+        }
+    }
 }
