@@ -12,7 +12,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::bearing::{validate_pairs, MIN_NORM};
 use crate::error::Error;
 use crate::geometry::{hat, Mat3, Se3, So3, Vec3};
-use crate::linalg::{lm_step, LmStep};
+use crate::linalg::lm_step;
 use crate::ransac::{pair_residual, sample_pairs, Estimator, Models};
 
 type Mat9 = SMatrix<f64, 9, 9>;
@@ -588,20 +588,10 @@ pub fn refine_relative_pose(
             let c = cost_of(&cand);
             Some((cand, c))
         });
-        match step {
-            LmStep::Accepted {
-                model,
-                cost: c,
-                converged,
-            } => {
-                pose = model;
-                cost = c;
-                if converged {
-                    break;
-                }
-            }
-            LmStep::Rejected => break,
-            LmStep::NonFinite => return None,
+        match step.apply(&mut pose, &mut cost) {
+            Some(true) => {}
+            Some(false) => break,
+            None => return None,
         }
     }
     Some(pose)

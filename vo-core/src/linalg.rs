@@ -90,6 +90,27 @@ pub enum LmStep<M> {
     NonFinite,
 }
 
+impl<M> LmStep<M> {
+    /// Applies an accepted step to `model` and `cost`: `Some(true)` to
+    /// iterate again, `Some(false)` to stop (converged or rejected), `None`
+    /// for a non-finite step.
+    pub fn apply(self, model: &mut M, cost: &mut f64) -> Option<bool> {
+        match self {
+            LmStep::Accepted {
+                model: m,
+                cost: c,
+                converged,
+            } => {
+                *model = m;
+                *cost = c;
+                Some(!converged)
+            }
+            LmStep::Rejected => Some(false),
+            LmStep::NonFinite => None,
+        }
+    }
+}
+
 /// One Levenberg-Marquardt step on the normal equations `h delta = -g`
 /// (the shared loop of the essential-matrix and absolute-pose refiners):
 /// up to 8 dampings `h + lambda (diag h + 1e-12)` are tried, `lambda` times
@@ -134,6 +155,31 @@ pub fn lm_step<const N: usize, M>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lm_step_accepts_rejects_and_flags_non_finite() {
+        type M1 = SMatrix<f64, 1, 1>;
+        type V1 = SVector<f64, 1>;
+        // cost (x - 3)^2 at x = 0: h = 1, g = -3
+        let (h, g) = (M1::new(1.0), V1::new(-3.0));
+        let mut lambda = 1e-6;
+        let step = lm_step(&h, &g, &mut lambda, 9.0, |d| {
+            Some((d[0], (d[0] - 3.0) * (d[0] - 3.0)))
+        });
+        let (mut x, mut cost) = (0.0, 9.0);
+        assert_eq!(step.apply(&mut x, &mut cost), Some(true));
+        assert!((x - 3.0).abs() < 1e-5 && cost < 1e-10);
+        assert_eq!(lambda, 1e-7);
+        // every candidate unusable: 8 tries, lambda x 10 each
+        let mut lambda = 1.0;
+        let step = lm_step(&h, &g, &mut lambda, 9.0, |_| None::<(f64, f64)>);
+        assert_eq!(step, LmStep::Rejected);
+        assert_eq!(lambda, 1e8);
+        let step = lm_step(&h, &V1::new(f64::INFINITY), &mut lambda, 9.0, |d| {
+            Some((d[0], 0.0))
+        });
+        assert_eq!(step.apply(&mut x, &mut cost), None);
+    }
 
     #[test]
     fn solves_spd_and_rejects_singular() {

@@ -18,7 +18,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::bearing::{angle_between, is_finite, normalised, MIN_NORM};
 use crate::error::Error;
 use crate::geometry::{Mat3, Se3, Vec3, Vec6};
-use crate::linalg::{lm_step, LmStep};
+use crate::linalg::lm_step;
 use crate::poly::{eval, real_roots, MAX_DEGREE};
 use crate::ransac::{
     pair_residual, ransac, sample_pairs, Estimator, Models, RansacConfig, RansacResult,
@@ -280,19 +280,8 @@ pub fn refine_pose(
             let (_, _, c, n) = linearise(&cand, false);
             (n >= 3).then(|| (Se3::new(cand.rotation.renormalized(), cand.translation), c))
         });
-        match step {
-            LmStep::Accepted {
-                model,
-                cost: c,
-                converged,
-            } => {
-                pose = model;
-                cost = c;
-                if converged {
-                    break;
-                }
-            }
-            LmStep::Rejected | LmStep::NonFinite => break,
+        if step.apply(&mut pose, &mut cost) != Some(true) {
+            break;
         }
     }
     Ok(pose)
