@@ -121,8 +121,8 @@ fn agreement(
     }
 }
 
-/// A short recording (2 runs of 100 frames, about 100 agent steps; about
-/// 25 s on the shared 2-core host), in the default test run. With so few
+/// A short recording (test runs of 100 frames until 80 observations, at
+/// most 2; 5-25 s on the shared 2-core host), in the default test run. With so few
 /// observations one disagreement is 1%, so the floor here is 97%; the
 /// ignored test below checks 99% on 10,000.
 #[test]
