@@ -485,16 +485,61 @@ pub fn quantize_int8(
 }
 
 /// Integer dot product of int8 weights with int16 activations (int32
-/// accumulation: at most 88 * 127 * 32767 < 2^31).
+/// accumulation: at most 256 * 127 * 32767 < 2^31, so the sum is exact and
+/// its order free).
+///
+/// Written for the auto-vectoriser: each fixed-size block is one
+/// `i8 x i16 -> i32` reduction, which LLVM lowers on x86-64 (SSE2) to
+/// sign-extension plus `pmaddwd` (8 products and pairwise sums per
+/// instruction) and one horizontal add per block; the plain iterator form
+/// interleaved zeros and used half of each `pmaddwd`. 32-element blocks
+/// were fastest on the host (16 and 64 lose to shuffles / spills), 8-element
+/// blocks take the rest of the 88-input first layer. On Cortex-M the same
+/// code compiles to scalar `SMLABB`-style multiply-accumulates.
 #[inline]
 fn dot_i8_i16(a: &[i8], b: &[i16]) -> i32 {
-    a.iter()
-        .zip(b)
-        .map(|(&x, &y)| i32::from(x) * i32::from(y))
-        .sum()
+    let split = (a.len().min(b.len()) / BLOCK) * BLOCK;
+    let (a_blocks, a_rest) = a.split_at(split);
+    let (b_blocks, b_rest) = b.split_at(split);
+    let mut s = 0i32;
+    for (wa, xa) in a_blocks
+        .chunks_exact(BLOCK)
+        .zip(b_blocks.chunks_exact(BLOCK))
+    {
+        s = s.wrapping_add(block_dot::<BLOCK>(wa, xa));
+    }
+    let wc = a_rest.chunks_exact(TAIL_BLOCK);
+    let xc = b_rest.chunks_exact(TAIL_BLOCK);
+    let (wr, xr) = (wc.remainder(), xc.remainder());
+    for (wa, xa) in wc.zip(xc) {
+        s = s.wrapping_add(block_dot::<TAIL_BLOCK>(wa, xa));
+    }
+    for (&w, &x) in wr.iter().zip(xr) {
+        s = s.wrapping_add(i32::from(w) * i32::from(x));
+    }
+    s
 }
 
-/// Hidden layer: int8 in, int8 out, ReLU in the clamp.
+/// Block length of [`dot_i8_i16`].
+const BLOCK: usize = 32;
+/// Block length of the remainder in [`dot_i8_i16`].
+const TAIL_BLOCK: usize = 8;
+
+/// One fixed-length block of [`dot_i8_i16`] (slices of length `N`; other
+/// lengths give 0, which the callers never pass).
+#[inline(always)]
+fn block_dot<const N: usize>(w: &[i8], x: &[i16]) -> i32 {
+    let (Ok(w), Ok(x)) = (<&[i8; N]>::try_from(w), <&[i16; N]>::try_from(x)) else {
+        return 0;
+    };
+    let mut t = 0i32;
+    for (&wv, &xv) in w.iter().zip(x) {
+        t = t.wrapping_add(i32::from(wv) * i32::from(xv));
+    }
+    t
+}
+
+/// Hidden layer: int8 weights, int16 in and out, ReLU in the clamp.
 #[inline]
 fn hidden_i8<const I: usize, const O: usize>(
     w: &[[i8; I]; O],
@@ -503,10 +548,26 @@ fn hidden_i8<const I: usize, const O: usize>(
     x: &[i16; I],
     y: &mut [i16; O],
 ) {
-    for (((yo, row), m), a) in y.iter_mut().zip(w).zip(mul).zip(add) {
-        let v = (*m * dot_i8_i16(row, x) as f32 + a).clamp(0.0, I16_MAX);
+    // dot products first, then one requantisation loop that vectorises
+    // (the same operations per element as interleaving them)
+    let mut acc = [0i32; O];
+    for (s, row) in acc.iter_mut().zip(w) {
+        *s = dot_i8_i16(row, x);
+    }
+    for (((yo, &s), m), a) in y.iter_mut().zip(&acc).zip(mul).zip(add) {
+        let v = (*m * s as f32 + a).clamp(0.0, I16_MAX);
         *yo = (v + 0.5) as i16;
     }
+}
+
+/// `libm::roundf(v) as i16` (half away from zero) for `|v| <= 32767` or NaN
+/// (0), without the libm call, so the input quantisation vectorises:
+/// `t = trunc(v)` and `v - t` are exact below 2^23.
+#[inline(always)]
+fn round_i16(v: f32) -> i16 {
+    let t = v as i32;
+    let f = v - t as f32;
+    (t + i32::from(f >= 0.5) - i32::from(f <= -0.5)) as i16
 }
 
 impl ModelInt8 {
@@ -543,22 +604,13 @@ impl ModelInt8 {
     ) -> [f32; N_LOGITS] {
         let stats = self.header.normaliser.apply(&obs.stats);
         let mut ybar = [0.0f32; N_QH * (KP_FEATURES + 1)];
-        let any = self.kp.pool(obs, &mut scratch.y, &mut ybar);
+        let any = self.kp.pool(obs, &mut scratch.y, &mut scratch.s, &mut ybar);
         let t = stats.iter().chain(&ybar);
         for ((q, &x), inv) in scratch.qt.iter_mut().zip(t).zip(&self.in_inv_scale) {
-            *q = libm::roundf((x * inv).clamp(-I16_MAX, I16_MAX)) as i16;
+            *q = round_i16((x * inv).clamp(-I16_MAX, I16_MAX));
         }
         let add1 = if any { &self.add1_kp } else { &self.add1 };
-        for (((yo, row), m), a) in scratch
-            .q1
-            .iter_mut()
-            .zip(&self.w1)
-            .zip(&self.mul1)
-            .zip(add1)
-        {
-            let v = (*m * dot_i8_i16(row, &scratch.qt) as f32 + a).clamp(0.0, I16_MAX);
-            *yo = (v + 0.5) as i16;
-        }
+        hidden_i8(&self.w1, &self.mul1, add1, &scratch.qt, &mut scratch.q1);
         hidden_i8(
             &self.w2,
             &self.mul2,
@@ -679,4 +731,41 @@ pub fn decode_int8(bytes: &[u8], model: &mut ModelInt8) -> Result<(), Error> {
     model.header = header;
     model.kp.ln_eps = header.layer_norm_eps;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_i16_is_roundf() {
+        let check = |v: f32| {
+            let want = libm::roundf(v) as i16;
+            assert_eq!(round_i16(v), want, "{v:e} ({:#x})", v.to_bits());
+        };
+        for v in [
+            0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, 32767.0, -32767.0, 32766.5,
+        ] {
+            check(v);
+        }
+        check(f32::NAN);
+        // both neighbours of every half in a range, and a sweep of the range
+        for k in -2000..2000 {
+            let h = k as f32 + 0.5;
+            check(h);
+            check(f32::from_bits(h.to_bits() + 1));
+            check(f32::from_bits(h.to_bits() - 1));
+        }
+        for h in [0.5f32, 16383.5, 32766.5, -32766.5] {
+            check(f32::from_bits(h.to_bits() + 1));
+            check(f32::from_bits(h.to_bits() - 1));
+        }
+        let mut x = 0x1234_5678u32;
+        for _ in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            check((x as f32 / u32::MAX as f32 - 0.5) * 2.0 * 32767.0);
+        }
+    }
 }

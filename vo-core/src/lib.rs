@@ -51,15 +51,15 @@ pub mod pyramid;
 pub mod ransac;
 pub mod report;
 pub mod rng;
-#[cfg(test)]
-mod testutil;
+#[cfg(any(test, feature = "testscene"))]
+pub mod testutil;
 pub mod triangulation;
 pub mod twoview;
 pub mod umeyama;
 pub mod vo;
 
-#[cfg(test)]
-mod testscene;
+#[cfg(any(test, feature = "testscene"))]
+pub mod testscene;
 
 pub use camera::{Camera, Distortion};
 pub use config::{Config, InitMode, KeyframeHeuristic};

@@ -18,8 +18,11 @@ use nalgebra::{SMatrix, SVector};
 use crate::bearing::{angle_between, is_finite, normalised, MIN_NORM};
 use crate::error::Error;
 use crate::geometry::{Mat3, Se3, Vec3, Vec6};
+use crate::linalg::lm_step;
 use crate::poly::{eval, real_roots, MAX_DEGREE};
-use crate::ransac::{ransac, Estimator, Models, RansacConfig, RansacResult};
+use crate::ransac::{
+    pair_residual, ransac, sample_pairs, Estimator, Models, RansacConfig, RansacResult,
+};
 use crate::rng::Rng;
 use crate::umeyama::umeyama;
 
@@ -272,32 +275,12 @@ pub fn refine_pose(
     let mut lambda = 1e-6;
     for _ in 0..config.iterations {
         let (h, g, _, _) = linearise(&pose, true);
-        let mut improved = false;
-        for _ in 0..8 {
-            let mut hl = h;
-            for k in 0..6 {
-                hl[(k, k)] += lambda * (h[(k, k)] + 1e-12);
-            }
-            let Some(delta) = hl.cholesky().map(|c| c.solve(&(-g))) else {
-                lambda *= 10.0;
-                continue;
-            };
-            if !delta.iter().all(|v| v.is_finite()) {
-                break;
-            }
-            let cand = Se3::exp(&delta) * pose;
+        let step = lm_step(&h, &g, &mut lambda, cost, |delta| {
+            let cand = Se3::exp(delta) * pose;
             let (_, _, c, n) = linearise(&cand, false);
-            if n >= 3 && c <= cost {
-                let done = cost - c <= 1e-14 * cost.max(1e-300);
-                pose = Se3::new(cand.rotation.renormalized(), cand.translation);
-                cost = c;
-                lambda = (lambda * 0.1).max(1e-12);
-                improved = !done;
-                break;
-            }
-            lambda *= 10.0;
-        }
-        if !improved {
+            (n >= 3).then(|| (Se3::new(cand.rotation.renormalized(), cand.translation), c))
+        });
+        if step.apply(&mut pose, &mut cost) != Some(true) {
             break;
         }
     }
@@ -342,25 +325,16 @@ impl Estimator for PnpEstimator<'_> {
     }
 
     fn fit_minimal(&self, sample: &[usize], out: &mut Models<Se3>) {
-        let mut x = [Vec3::zeros(); 3];
-        let mut f = [Vec3::zeros(); 3];
-        for (k, &i) in sample.iter().take(3).enumerate() {
-            match (self.points.get(i), self.bearings.get(i)) {
-                (Some(p), Some(b)) => {
-                    x[k] = *p;
-                    f[k] = *b;
-                }
-                _ => return,
-            }
-        }
+        let Some((x, f)) = sample_pairs::<3, Vec3>(sample, self.points, self.bearings) else {
+            return;
+        };
         p3p(&x, &f, out);
     }
 
     fn residual(&self, model: &Se3, i: usize) -> f64 {
-        match (self.points.get(i), self.bearings.get(i)) {
-            (Some(p), Some(f)) => bearing_error(model, p, f),
-            _ => f64::INFINITY,
-        }
+        pair_residual(self.points, self.bearings, i, |x, y| {
+            bearing_error(model, x, y)
+        })
     }
 
     fn refine(&self, model: &Se3, inliers: &[bool]) -> Option<Se3> {
