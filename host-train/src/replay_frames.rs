@@ -50,10 +50,6 @@ impl FrameSource for ReplayFrames {
         self.frames.len()
     }
     fn frame(&self, i: usize) -> Result<(Vec<u8>, f64, Option<Se3>)> {
-        let (img, t, gt) = self.frames.get(i).ok_or(Error::FrameOutOfRange {
-            index: i,
-            len: self.frames.len(),
-        })?;
-        Ok((img.clone(), *t, *gt))
+        crate::runner::stored_frame(&self.frames, i)
     }
 }

@@ -220,12 +220,20 @@ impl FrameSource for RenderedFrames {
         self.frames.len()
     }
     fn frame(&self, i: usize) -> Result<(Vec<u8>, f64, Option<Se3>)> {
-        let (img, t, gt) = self.frames.get(i).ok_or(Error::FrameOutOfRange {
-            index: i,
-            len: self.frames.len(),
-        })?;
-        Ok((img.clone(), *t, Some(*gt)))
+        stored_frame(&self.frames, i)
     }
+}
+
+/// Frame `i` of frames held in memory (the in-memory frame sources).
+pub(crate) fn stored_frame<G: Copy + Into<Option<Se3>>>(
+    frames: &[(Vec<u8>, f64, G)],
+    i: usize,
+) -> Result<(Vec<u8>, f64, Option<Se3>)> {
+    let (img, t, gt) = frames.get(i).ok_or(Error::FrameOutOfRange {
+        index: i,
+        len: frames.len(),
+    })?;
+    Ok((img.clone(), *t, (*gt).into()))
 }
 
 /// A boxed VO for `camera` with its image storage.

@@ -835,12 +835,7 @@ impl<const K: usize> State<K> {
             self.residual
         );
         // motion-only pose optimisation on the landmarks
-        let mut n = 0usize;
-        for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
-            self.pts[n] = f.point;
-            self.pxs[n] = f.px;
-            n += 1;
-        }
+        let n = self.gather_landmarks();
         if n < (self.cfg.min_tracked as usize).max(6) {
             return None;
         }
@@ -860,15 +855,7 @@ impl<const K: usize> State<K> {
                 e[9 * n / 10]
             );
         }
-        let mut t_c_w = optimize_pose(
-            &cam,
-            &t_c_w_pred,
-            &self.pts[..n],
-            &self.pxs[..n],
-            self.cfg.huber_px,
-            self.cfg.outlier_px,
-            self.cfg.pose_iterations as u32,
-        )?;
+        let mut t_c_w = self.optimise_gathered(n, &t_c_w_pred)?;
         let outlier = self.cfg.outlier_px;
         // Second chance for the outliers: a poor prediction sends KLT into the
         // wrong minimum on repetitive texture, so track them again from their
@@ -898,21 +885,8 @@ impl<const K: usize> State<K> {
             }
         }
         if retracked > 0 {
-            let mut m = 0usize;
-            for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
-                self.pts[m] = f.point;
-                self.pxs[m] = f.px;
-                m += 1;
-            }
-            if let Some(t) = optimize_pose(
-                &cam,
-                &t_c_w,
-                &self.pts[..m],
-                &self.pxs[..m],
-                self.cfg.huber_px,
-                self.cfg.outlier_px,
-                self.cfg.pose_iterations as u32,
-            ) {
+            let m = self.gather_landmarks();
+            if let Some(t) = self.optimise_gathered(m, &t_c_w) {
                 t_c_w = t;
             }
         }
@@ -989,6 +963,34 @@ impl<const K: usize> State<K> {
             self.insert_keyframe(cur, grid_px);
         }
         Some(kf)
+    }
+
+    /// Copy the landmarks' world points and pixels into the scratch arrays;
+    /// returns how many.
+    fn gather_landmarks(&mut self) -> usize {
+        let mut n = 0usize;
+        for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
+            if let (Some(p), Some(q)) = (self.pts.get_mut(n), self.pxs.get_mut(n)) {
+                *p = f.point;
+                *q = f.px;
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// Motion-only pose optimisation from `start` on the first `n` gathered
+    /// landmarks.
+    fn optimise_gathered(&self, n: usize, start: &Se3) -> Option<Se3> {
+        optimize_pose(
+            &self.cam,
+            start,
+            self.pts.get(..n)?,
+            self.pxs.get(..n)?,
+            self.cfg.huber_px,
+            self.cfg.outlier_px,
+            self.cfg.pose_iterations as u32,
+        )
     }
 
     fn depth_stats(&mut self) -> Option<(f64, f64)> {
