@@ -37,7 +37,7 @@ pub fn run(args: RlBenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         config.ppo.n_envs = n.max(1);
     }
     let setup = vo_setup(&config)?;
-    let vo = vo_core::Config::default();
+    let vo = config.vo.vo_config()?;
     let n_envs = config.ppo.n_envs;
     let envs: Vec<VoEnv> = (0..n_envs)
         .map(|i| VoEnv::from_source(setup.train.clone(), config.vo.env.clone(), vo, i as u64))

@@ -52,7 +52,7 @@ pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
     if episodes.is_empty() {
         return Err("the configuration has no validation episodes".into());
     }
-    let vo = vo_core::Config::default();
+    let vo = config.vo.vo_config()?;
     let env = &config.vo.env;
     let ckpt_path = args
         .checkpoint

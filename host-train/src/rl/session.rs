@@ -76,12 +76,13 @@ pub fn run(config_path: &Path, options: &SessionOptions) -> Result<SessionSummar
         }
         EnvKind::Vo => {
             let setup = vo_setup(&config)?;
+            let vo = config.vo.vo_config().map_err(Error::InvalidArgument)?;
             let envs = (0..n)
                 .map(|i| {
                     VoEnv::from_source(
                         setup.train.clone(),
                         config.vo.env.clone(),
-                        vo_core::Config::default(),
+                        vo,
                         seed.wrapping_mul(1000) + i as u64,
                     )
                 })
@@ -89,6 +90,7 @@ pub fn run(config_path: &Path, options: &SessionOptions) -> Result<SessionSummar
             let mut validator = VoValidator {
                 episodes: setup.validation,
                 env: config.vo.env.clone(),
+                vo,
             };
             train_envs(&config, &text, envs, &mut validator, options)
         }
@@ -172,6 +174,8 @@ pub struct VoValidator {
     pub episodes: Vec<Episode>,
     /// Env settings (reward).
     pub env: VoEnvConfig,
+    /// The VO configuration of the episodes.
+    pub vo: vo_core::Config,
 }
 
 impl Validator<VoEnv> for VoValidator {
@@ -179,12 +183,9 @@ impl Validator<VoEnv> for VoValidator {
         if self.episodes.is_empty() {
             return None;
         }
-        let summary = evaluate_episodes(
-            &self.episodes,
-            &self.env,
-            vo_core::Config::default(),
-            &mut |o| trainer.act_greedy(std::slice::from_ref(o)).first().copied(),
-        );
+        let summary = evaluate_episodes(&self.episodes, &self.env, self.vo, &mut |o| {
+            trainer.act_greedy(std::slice::from_ref(o)).first().copied()
+        });
         summary.mean_ate
     }
 }

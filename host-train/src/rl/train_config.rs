@@ -1,6 +1,7 @@
 //! The training configuration file (`train.toml`): run layout, PPO
 //! hyper-parameters and the environment.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -40,6 +41,23 @@ pub struct VoTrainConfig {
     /// Train on synthetic worlds instead of `sequences` (a new random
     /// sequence per episode; held-out synthetic validation sequences).
     pub synth: Option<SynthEnvConfig>,
+    /// VO configuration overrides (`[vo.config]`, `name = value` with the
+    /// names of `vo_core::Config::FIELDS`) for training, validation,
+    /// `rl-eval` and `rl-bench`: e.g. thresholds sized for a training
+    /// resolution. Deploy the agent with the same VO configuration.
+    pub config: BTreeMap<String, f64>,
+}
+
+impl VoTrainConfig {
+    /// The VO configuration: defaults with the `[vo.config]` overrides.
+    pub fn vo_config(&self) -> std::result::Result<vo_core::Config, String> {
+        let mut c = vo_core::Config::default();
+        for (k, v) in &self.config {
+            c.set(k, *v)
+                .map_err(|_| format!("vo.config: {k} = {v}: unknown name or bad value"))?;
+        }
+        Ok(c)
+    }
 }
 
 impl Default for VoTrainConfig {
@@ -51,6 +69,7 @@ impl Default for VoTrainConfig {
             half_resolution: true,
             env: VoEnvConfig::default(),
             synth: None,
+            config: BTreeMap::new(),
         }
     }
 }
@@ -136,6 +155,7 @@ impl TrainConfig {
             ));
         }
         if self.run.env == EnvKind::Vo {
+            self.vo.vo_config().map_err(|e| bad(&e))?;
             match &self.vo.synth {
                 None if self.vo.sequences.is_empty() => {
                     return Err(bad(
@@ -158,6 +178,33 @@ impl TrainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn vo_config_overrides_apply_and_bad_names_fail() {
+        let base = "[run]\nenv = \"vo\"\n[vo.synth]\nworlds = [\"office\"]\nscale = 0.5\n";
+        let c = TrainConfig::parse(
+            &format!("{base}[vo.config]\ngrid_cell_px = 20\ninit_min_features = 30\n"),
+            Path::new("t.toml"),
+        )
+        .unwrap();
+        let vo = c.vo.vo_config().unwrap();
+        assert_eq!(vo.grid_cell_px, 20);
+        assert_eq!(vo.init_min_features, 30);
+        assert_eq!(vo.min_tracked, vo_core::Config::default().min_tracked);
+        let e = TrainConfig::parse(
+            &format!("{base}[vo.config]\ngrid_size = 20\n"),
+            Path::new("t.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("grid_size"), "{e}");
+        // 21 px is not one of the grid sizes
+        assert!(TrainConfig::parse(
+            &format!("{base}[vo.config]\ngrid_cell_px = 21\n"),
+            Path::new("t.toml")
+        )
+        .is_err());
+    }
 
     #[test]
     fn defaults_are_the_reference_and_errors_name_the_line() {
