@@ -1,0 +1,116 @@
+//! The VO on the real data in `../shared/data` (each test skips with a
+//! message when it is absent), default configuration unless stated:
+//! - KITTI 07 slice (160 frames, 1226x370, ~90 m with two sharp turns), both
+//!   initialisations: the whole slice is tracked without a reset and the
+//!   Sim3 ATE stays far below the bound of 2 % of the distance
+//!   (1.8 m); measured 0.36 m (ground-truth init) and 0.68 m (own init).
+//!   DSO on the same slice: 0.42 m.
+//! - EuRoC micro-sequence V1_01_easy_first95 (camera almost static, ~3 mm
+//!   of motion): with the defaults it never initialises (too little
+//!   parallax, like DSO) and never fails; with the static-camera setting it
+//!   initialises late and then tracks without failure or drift.
+//!
+//! See `docs/vo.md`.
+use std::path::Path;
+
+use host_train::dataset::Sequence;
+use host_train::eval::{evaluate, EvalConfig};
+use host_train::runner::{run_vo, BuiltinPolicy};
+use vo_core::{Config, InitMode};
+
+fn open(rel: &str) -> Option<Sequence> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data")
+        .join(rel);
+    if !root.exists() {
+        eprintln!("skipping: ../shared/data not found");
+        return None;
+    }
+    Some(Sequence::open(&root, None).unwrap())
+}
+
+/// What a run gives: tracked frames, resets, ATE (m; NaN without poses)
+/// and the ground-truth path length over the tracked frames (m).
+struct Outcome {
+    tracked: usize,
+    resets: usize,
+    ate: f64,
+    path: f64,
+}
+
+fn run(seq: &Sequence, cfg: Config, label: &str) -> Outcome {
+    let out = run_vo(seq, cfg, &mut BuiltinPolicy::Heuristic, None, false).unwrap();
+    let (ate, path) = if out.trajectory.len() >= 3 {
+        let r = evaluate(
+            &seq.ground_truth_trajectory(),
+            &out.trajectory,
+            &EvalConfig::default(),
+        )
+        .unwrap();
+        (r.ate.rmse, r.path_length)
+    } else {
+        (f64::NAN, 0.0)
+    };
+    eprintln!(
+        "{label}: tracked {}/{}, resets {}, keyframes {}, ATE {ate:.4} m over {path:.2} m",
+        out.trajectory.len(),
+        seq.len(),
+        out.resets,
+        out.keyframes
+    );
+    Outcome {
+        tracked: out.trajectory.len(),
+        resets: out.resets,
+        ate,
+        path,
+    }
+}
+
+fn with_init(init: InitMode) -> Config {
+    Config {
+        init,
+        ..Config::default()
+    }
+}
+
+#[test]
+fn kitti07_completes_with_ground_truth_init() {
+    let Some(seq) = open("kitti/sequences/07") else {
+        return;
+    };
+    let o = run(&seq, with_init(InitMode::GroundTruth), "KITTI 07, GT init");
+    assert_eq!(o.resets, 0);
+    // a few frames go to initialisation
+    assert!(o.tracked >= 150, "tracked {}", o.tracked);
+    assert!(o.ate < 0.02 * o.path, "ATE {} over {} m", o.ate, o.path);
+    assert!(o.ate < 0.6, "ATE {}: regressed from 0.36 m", o.ate);
+}
+
+#[test]
+fn kitti07_completes_with_own_init() {
+    let Some(seq) = open("kitti/sequences/07") else {
+        return;
+    };
+    let o = run(&seq, with_init(InitMode::TwoView), "KITTI 07, own init");
+    assert_eq!(o.resets, 0);
+    assert!(o.tracked >= 145, "tracked {}", o.tracked);
+    assert!(o.ate < 0.02 * o.path, "ATE {} over {} m", o.ate, o.path);
+}
+
+#[test]
+fn euroc_static_micro_sequence_no_failure_no_drift() {
+    let Some(seq) = open("euroc/V1_01_easy_first95") else {
+        return;
+    };
+    let o = run(&seq, Config::default(), "EuRoC static, defaults");
+    assert_eq!(o.resets, 0);
+    // static-camera setting: initialise on 1 px of median disparity and
+    // keep trying for the whole clip
+    let mut cfg = Config::default();
+    cfg.set("init_min_disparity_px", 1.0).unwrap();
+    cfg.set("init_max_frames", 200.0).unwrap();
+    let o = run(&seq, cfg, "EuRoC static, static-camera setting");
+    assert_eq!(o.resets, 0);
+    assert!(o.tracked >= 10, "tracked {}", o.tracked);
+    assert!(o.ate < 0.05, "drift {} m", o.ate);
+}
