@@ -51,7 +51,7 @@ fn bench<M: Measurement + 'static>(c: &mut Criterion<M>) {
     let mut folded = Box::new(FoldedF32::zeroed());
     folded.fold_from(&m);
     let mut scratch = Box::new(Scratch::<180>::new());
-    let mut rng = Pcg32::new(7, 1);
+    let mut rng = Pcg32::with_stream(7, 1);
     let calib: Vec<Observation> = (0..2000).map(|_| random_observation(&mut rng)).collect();
     let cal = calibrate(&folded, &calib, &mut scratch).expect("calibrate");
     let mut int8 = Box::new(ModelInt8::zeroed());

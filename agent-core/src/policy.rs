@@ -16,38 +16,13 @@ pub trait Rng {
     }
 }
 
-/// PCG32 (XSH-RR, O'Neill 2014): small, seedable, deterministic everywhere.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Pcg32 {
-    state: u64,
-    inc: u64,
-}
+/// PCG32 (XSH-RR, O'Neill 2014): vo-core's generator, so the VO's RANSAC
+/// and the agent's sampling share one implementation.
+pub type Pcg32 = vo_core::rng::Rng;
 
-impl Pcg32 {
-    /// A generator from a seed and a stream id.
-    pub const fn new(seed: u64, stream: u64) -> Pcg32 {
-        let inc = (stream << 1) | 1;
-        let mut state = 0u64;
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(inc);
-        state = state.wrapping_add(seed);
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(inc);
-        Pcg32 { state, inc }
-    }
-}
-
-impl Rng for Pcg32 {
+impl Rng for vo_core::rng::Rng {
     fn next_u32(&mut self) -> u32 {
-        let old = self.state;
-        self.state = old
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(self.inc);
-        let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
-        let rot = (old >> 59) as u32;
-        xorshifted.rotate_right(rot)
+        vo_core::rng::Rng::next_u32(self)
     }
 }
 
@@ -175,7 +150,7 @@ mod tests {
 
     #[test]
     fn sampling_follows_softmax() {
-        let mut rng = Pcg32::new(7, 1);
+        let mut rng = Pcg32::with_stream(7, 1);
         let logits = [0.0f32, 1.0, f32::NAN, -1.0];
         let mut counts = [0usize; 4];
         let n = 20_000;
@@ -198,8 +173,8 @@ mod tests {
 
     #[test]
     fn pcg_is_deterministic() {
-        let mut a = Pcg32::new(42, 54);
-        let mut b = Pcg32::new(42, 54);
+        let mut a = Pcg32::with_stream(42, 54);
+        let mut b = Pcg32::with_stream(42, 54);
         let xs: [u32; 4] = core::array::from_fn(|_| a.next_u32());
         let ys: [u32; 4] = core::array::from_fn(|_| b.next_u32());
         assert_eq!(xs, ys);

@@ -36,7 +36,7 @@ fn fill(rng: &mut Pcg32, t: &mut [f32], bound: f32) {
 /// `+-0.1`, queries uniform `+-1`, normaliser fitted to
 /// [`tracking_observation`] statistics.
 pub fn random_model(seed: u64, model: &mut ModelF32) {
-    let mut rng = Pcg32::new(seed, 0x5eed);
+    let mut rng = Pcg32::with_stream(seed, 0x5eed);
     let rng = &mut rng;
     let lin = |fan_in: usize| libm::sqrtf(3.0 / fan_in as f32);
     fill(rng, model.enc_w.as_flattened_mut(), lin(KP_FEATURES));
@@ -73,7 +73,7 @@ pub fn random_model(seed: u64, model: &mut ModelF32) {
 
 /// The normaliser of 2,000 [`tracking_observation`]s (population variance).
 pub fn fitted_normaliser(seed: u64) -> Normaliser {
-    let mut rng = Pcg32::new(seed, 0x4e0e);
+    let mut rng = Pcg32::with_stream(seed, 0x4e0e);
     let mut sum = [0.0f64; N_STATS];
     let mut sq = [0.0f64; N_STATS];
     let n = 2000;

@@ -15,7 +15,7 @@ fn folded_matches_reference_to_1e5() {
             let mut fm = Box::new(FoldedF32::zeroed());
             fm.fold_from(&m);
             let mut scratch = Box::new(Scratch::<180>::new());
-            let mut rng = Pcg32::new(seed, 9);
+            let mut rng = Pcg32::with_stream(seed, 9);
             let mut worst = 0.0f32;
             for i in 0..1000 {
                 let obs: Observation = match i {
@@ -43,7 +43,7 @@ fn folded_zero_keypoints_use_plain_bias() {
         let mut fm = Box::new(FoldedF32::zeroed());
         fm.fold_from(&m);
         let mut scratch = Box::new(Scratch::<180>::new());
-        let mut rng = Pcg32::new(33, 0);
+        let mut rng = Pcg32::with_stream(33, 0);
         let obs: Observation = tracking_observation(&mut rng, 0);
         let a = forward_f32_logits(&m, &obs);
         let b = fm.logits(&obs, &mut scratch);
@@ -79,7 +79,7 @@ fn folded_handles_degenerate_encoders() {
         fm.fold_from(&m);
         assert!(fm.kp.c_perp2 >= 0.0);
         let mut scratch = Box::new(Scratch::<180>::new());
-        let mut rng = Pcg32::new(34, 1);
+        let mut rng = Pcg32::with_stream(34, 1);
         let mut worst = 0.0f32;
         for i in 0..200 {
             let mut obs: Observation = random_observation(&mut rng);

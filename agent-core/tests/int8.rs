@@ -24,7 +24,7 @@ fn setup_with(seed: u64, gptq: bool) -> Setup {
     let mut folded = Box::new(FoldedF32::zeroed());
     folded.fold_from(&m);
     let mut scratch = Box::new(Scratch::<180>::new());
-    let mut rng = Pcg32::new(seed, 100);
+    let mut rng = Pcg32::with_stream(seed, 100);
     let calib: Vec<Observation> = (0..2000).map(|_| random_observation(&mut rng)).collect();
     let cal = calibrate(&folded, &calib, &mut scratch).expect("calibrate");
     assert_eq!(cal.count, 2000);
@@ -47,7 +47,7 @@ fn int8_agrees_with_f32_on_10k_synthetic_observations() {
         for (seed, gptq) in [(41u64, false), (42, false), (42, true)] {
             let s = setup_with(seed, gptq);
             let mut scratch = Box::new(Scratch::<180>::new());
-            let mut rng = Pcg32::new(seed, 200);
+            let mut rng = Pcg32::with_stream(seed, 200);
             let n = 10_000;
             let (mut same, mut same_kf, mut same_grid) = (0, 0, 0);
             let (mut max_err, mut sum_err) = (0.0f32, 0.0f64);
@@ -174,7 +174,7 @@ fn int8_zero_keypoints() {
     big_stack(|| {
         let s = setup(46);
         let mut scratch = Box::new(Scratch::<180>::new());
-        let mut rng = Pcg32::new(46, 0);
+        let mut rng = Pcg32::with_stream(46, 0);
         let obs: Observation = agent_core::synthetic::tracking_observation(&mut rng, 0);
         let a = s.folded.logits(&obs, &mut scratch);
         let b = s.int8.logits(&obs, &mut scratch);

@@ -86,7 +86,7 @@ fn naive_f64(m: &ModelF32, obs: &Observation) -> [f64; 7] {
 fn matches_independent_f64_transcription() {
     big_stack(|| {
         let m = model(21);
-        let mut rng = Pcg32::new(21, 3);
+        let mut rng = Pcg32::with_stream(21, 3);
         let mut worst = 0.0f64;
         for i in 0..60 {
             let obs: Observation = if i < 3 {
@@ -109,7 +109,7 @@ fn matches_independent_f64_transcription() {
 fn zero_keypoints_give_zero_encoding() {
     big_stack(|| {
         let m = model(22);
-        let mut rng = Pcg32::new(22, 0);
+        let mut rng = Pcg32::with_stream(22, 0);
         let obs: Observation = tracking_observation(&mut rng, 0);
         assert!(encoder_f32(&m, &obs).iter().all(|&v| v == 0.0));
         // Padding is by count: one all-zero keypoint is a real keypoint.
@@ -124,7 +124,7 @@ fn zero_keypoints_give_zero_encoding() {
 fn keypoint_order_does_not_matter() {
     big_stack(|| {
         let m = model(23);
-        let mut rng = Pcg32::new(23, 0);
+        let mut rng = Pcg32::with_stream(23, 0);
         let obs: Observation = tracking_observation(&mut rng, 50);
         let mut rev = obs.clone();
         rev.keypoints.reverse();
@@ -139,7 +139,7 @@ fn keypoint_order_does_not_matter() {
 fn non_finite_inputs_read_as_zero() {
     big_stack(|| {
         let m = model(24);
-        let mut rng = Pcg32::new(24, 0);
+        let mut rng = Pcg32::with_stream(24, 0);
         let obs: Observation = tracking_observation(&mut rng, 10);
         let mut bad = obs.clone();
         bad.stats[5] = f32::NAN;

@@ -7,7 +7,6 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
-pub mod crc32;
 pub mod error;
 pub mod firmware;
 #[cfg(feature = "std")]

@@ -16,8 +16,8 @@
 use serde::{Deserialize, Serialize};
 use vo_core::{Camera, Distortion, Se3, So3, Vec3};
 
-use crate::crc32::crc32;
 use crate::error::Error;
+use agent_core::crc32;
 
 /// First bytes of every replay file.
 pub const MAGIC: [u8; 8] = *b"RLVOREPL";

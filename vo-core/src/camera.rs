@@ -188,13 +188,25 @@ impl Camera {
     pub fn scaled(&self, s: f64) -> Self {
         let w = libm::round(self.width as f64 * s).max(1.0) as u32;
         let h = libm::round(self.height as f64 * s).max(1.0) as u32;
+        self.resized_axes(w, h, s, s)
+    }
+
+    /// The same camera for an image resized to `width x height`: each axis
+    /// scales by its own factor; keeps pixel centres consistent.
+    pub fn resized(&self, width: u32, height: u32) -> Self {
+        let sx = width as f64 / self.width.max(1) as f64;
+        let sy = height as f64 / self.height.max(1) as f64;
+        self.resized_axes(width, height, sx, sy)
+    }
+
+    fn resized_axes(&self, width: u32, height: u32, sx: f64, sy: f64) -> Self {
         Self {
-            width: w,
-            height: h,
-            fx: self.fx * s,
-            fy: self.fy * s,
-            cx: (self.cx + 0.5) * s - 0.5,
-            cy: (self.cy + 0.5) * s - 0.5,
+            width,
+            height,
+            fx: self.fx * sx,
+            fy: self.fy * sy,
+            cx: (self.cx + 0.5) * sx - 0.5,
+            cy: (self.cy + 0.5) * sy - 0.5,
             distortion: self.distortion,
         }
     }

@@ -72,7 +72,7 @@ pub fn record(seed: u64, frames: usize, p_kf: f32) -> Vec<Observation> {
         )
         .expect("vo"),
     );
-    let mut rng = Pcg32::new(seed, 77);
+    let mut rng = Pcg32::with_stream(seed, 77);
     let speed = 0.04 + 0.04 * f64::from(rng.next_f32());
     let phase = 6.0 * f64::from(rng.next_f32());
     let sway = 0.3 + 0.6 * f64::from(rng.next_f32());

@@ -47,22 +47,6 @@ pub struct RecordSummary {
     pub bytes: u64,
 }
 
-/// The calibration of `cam` for images resized to `w x h`: each axis scales
-/// by its own factor, pixel centres stay consistent (as `Camera::scaled`).
-pub fn resized_camera(cam: &Camera, w: u32, h: u32) -> Camera {
-    let sx = w as f64 / cam.width as f64;
-    let sy = h as f64 / cam.height as f64;
-    Camera {
-        width: w,
-        height: h,
-        fx: cam.fx * sx,
-        fy: cam.fy * sy,
-        cx: (cam.cx + 0.5) * sx - 0.5,
-        cy: (cam.cy + 0.5) * sy - 0.5,
-        distortion: cam.distortion,
-    }
-}
-
 /// Area weights of source samples for each of `dst` output samples (1-D):
 /// output `i` covers source interval `[i, i + 1) * src / dst`.
 fn area_weights(src: u32, dst: u32) -> Vec<Vec<(usize, f32)>> {
@@ -133,7 +117,7 @@ pub fn record(args: &RecordArgs) -> Result<RecordSummary> {
     let native = *seq.camera();
     let (camera, size) = match args.resize.as_deref() {
         None => (native, None),
-        Some(&[w, h]) if w > 0 && h > 0 => (resized_camera(&native, w, h), Some((w, h))),
+        Some(&[w, h]) if w > 0 && h > 0 => (native.resized(w, h), Some((w, h))),
         Some(other) => {
             return Err(Error::InvalidArgument(format!(
                 "--resize needs two positive numbers, got {other:?}"
@@ -210,7 +194,7 @@ mod tests {
     #[test]
     fn resized_camera_keeps_pixel_centres() {
         let c = Camera::pinhole(752, 480, 458.0, 457.0, 367.0, 248.0);
-        let r = resized_camera(&c, 188, 120);
+        let r = c.resized(188, 120);
         assert_eq!(r, c.scaled(0.25));
     }
 }

@@ -306,6 +306,19 @@ impl<E: Env> Trainer<E> {
         o
     }
 
+    /// The envs' current observations, normalised (one normaliser for all).
+    fn normalized_current(&self) -> Vec<Observation> {
+        let norm = self.export_norm();
+        self.observations
+            .iter()
+            .map(|o| {
+                let mut n = o.clone();
+                n.stats = norm.normalize(&o.stats);
+                n
+            })
+            .collect()
+    }
+
     /// The normaliser an exported agent must use.
     pub fn export_norm(&self) -> RunningNorm {
         if self.config.normalize_observations {
@@ -370,11 +383,7 @@ impl<E: Env> Trainer<E> {
                     .collect();
                 self.norm.update(&valid);
             }
-            let normed: Vec<Observation> = self
-                .observations
-                .iter()
-                .map(|o| self.normalized(o))
-                .collect();
+            let normed = self.normalized_current();
             let t0 = Instant::now();
             let sampled = self.sample(&inference, &normed, &device);
             t_net += t0.elapsed().as_secs_f64();
@@ -430,11 +439,7 @@ impl<E: Env> Trainer<E> {
             }
             buffer.push_step(entries);
         }
-        let normed: Vec<Observation> = self
-            .observations
-            .iter()
-            .map(|o| self.normalized(o))
-            .collect();
+        let normed = self.normalized_current();
         let t0 = Instant::now();
         let last = self.sample(&inference, &normed, &device);
         t_net += t0.elapsed().as_secs_f64();
