@@ -216,12 +216,14 @@ impl DecisionPolicy for Recorder<'_> {
     }
 }
 
-/// The agent observations of a VO run over `frames[range]` with `policy`
-/// deciding (`vo_core::Config::default()`, ground-truth initialisation, as
-/// in training and `rlvo run`). Deterministic: the VO and the policies are.
+/// The agent observations of a VO run (configuration `vo_config`,
+/// ground-truth initialisation, as in training and `rlvo run`) over
+/// `frames[range]` with `policy` deciding. Deterministic: the VO and the
+/// policies are.
 pub fn record_observations(
     frames: &dyn FrameSource,
     range: std::ops::Range<usize>,
+    vo_config: Config,
     policy: &mut dyn DecisionPolicy,
     progress: bool,
 ) -> Result<Vec<Observation>> {
@@ -233,7 +235,7 @@ pub fn record_observations(
         inner: policy,
         observations: Vec::new(),
     };
-    run_vo(&slice, Config::default(), &mut rec, None, progress)?;
+    run_vo(&slice, vo_config, &mut rec, None, progress)?;
     Ok(rec.observations)
 }
 

@@ -23,7 +23,14 @@ fn f32_and_int8_blobs_drive_the_vo() {
     let f32_blob = shipped();
     let seq = room(60);
     let mut f32_policy = AgentPolicy::from_blob(&f32_blob, "shipped").unwrap();
-    let obs = record_observations(&seq, 0..60, &mut f32_policy, false).unwrap();
+    let obs = record_observations(
+        &seq,
+        0..60,
+        vo_core::Config::default(),
+        &mut f32_policy,
+        false,
+    )
+    .unwrap();
     assert!(obs.len() > 20, "only {} agent steps recorded", obs.len());
     let (int8_blob, agree) = int8_from_f32_blob(&f32_blob, "shipped", &obs).unwrap();
     eprintln!("int8 vs f32 on {} room observations: {agree}", obs.len());

@@ -93,6 +93,33 @@ fn cartpole_with_invalid_steps_still_learns() {
     assert!(last > 2.5 * first && last >= 60.0, "{first} -> {last}");
 }
 
+#[test]
+fn imitation_warm_up_clones_the_expert() {
+    // Imitation only (cross-entropy to the env's expert, the balancing
+    // rule): 4 x 8 envs x 128 steps. PPO needs ~40k steps to pass 300
+    // (`cartpole_reaches_475_within_200k_steps`); cloning the rule gets
+    // there in 4k.
+    let config = PpoConfig {
+        imitation_iterations: 4,
+        imitation_epochs: 10,
+        ..cartpole_config(4)
+    };
+    let mut trainer = Trainer::new(config, cartpoles(8, 0.0), Device::flex().autodiff());
+    let untrained = greedy_return(&trainer, 5);
+    for _ in 0..4 {
+        let s = trainer.iterate();
+        assert!(s.imitation);
+        assert!(s.policy_loss.is_finite() && s.value_loss.is_finite());
+    }
+    assert!(!trainer.imitating(), "warm-up over: PPO from here");
+    let cloned = greedy_return(&trainer, 5);
+    eprintln!("cartpole greedy return: untrained {untrained:.1}, after imitation {cloned:.1}");
+    assert!(
+        cloned >= 300.0 && cloned > untrained,
+        "{untrained} -> {cloned}"
+    );
+}
+
 /// The ISSUE's benchmark: mean training return >= 475 (last 20 episodes)
 /// within 200k environment steps. Run with
 /// `cargo test --release -p host-train --test ppo_learning -- --ignored --nocapture`.

@@ -113,3 +113,81 @@ fn synthetic_env_draws_a_new_sequence_per_episode_and_tracks() {
         "a new trajectory per episode"
     );
 }
+
+fn kitti_frames(n: usize) -> Option<Frames> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/kitti/sequences/07");
+    if !root.exists() {
+        eprintln!("skipping: ../shared/data not found");
+        return None;
+    }
+    let seq = Sequence::open(&root, None).unwrap();
+    Some(Frames::from_sequence(&seq, 0..n, false).unwrap())
+}
+
+/// A VO failure ends the episode with the configured failure penalty (here
+/// a frame of the wrong size, which the VO rejects).
+#[test]
+fn failure_ends_the_episode_with_the_failure_penalty() {
+    let Some(mut frames) = kitti_frames(8) else {
+        return;
+    };
+    frames.images[5].truncate(100);
+    let mut config = VoEnvConfig {
+        clip_frames: 8,
+        ..VoEnvConfig::default()
+    };
+    config.reward.failure = 0.25;
+    let mut env = VoEnv::new(
+        Arc::new(vec![frames]),
+        config,
+        vo_core::Config::default(),
+        1,
+    );
+    env.reset();
+    let mut steps = Vec::new();
+    loop {
+        let s = env.step(Action::default());
+        let done = s.done;
+        steps.push(s);
+        if done {
+            break;
+        }
+    }
+    let last = steps.last().unwrap();
+    assert_eq!(steps.len(), 5, "frame 5 is rejected");
+    assert!(last.info.failed);
+    assert_eq!(last.reward, -0.25);
+    assert!(steps[..4]
+        .iter()
+        .all(|s| s.reward > -0.25 && !s.info.failed));
+}
+
+/// In evaluation, `None` lets the VO's heuristic decide at valid steps (the
+/// baseline), which is not the same as the agent's "never": the heuristic
+/// inserts keyframes at agent steps and its reward is charged for them.
+#[test]
+fn evaluation_baseline_is_the_heuristic_not_never() {
+    use host_train::rl::vo_eval::evaluate;
+    let Some(frames) = kitti_frames(60) else {
+        return;
+    };
+    let pool = Arc::new(vec![frames]);
+    let clips = [(0, 0, 60)];
+    let config = VoEnvConfig::default();
+    let vo = vo_core::Config::default();
+    let heuristic = evaluate(&pool, &clips, &config, vo, &mut |_| None);
+    let never = evaluate(&pool, &clips, &config, vo, &mut |_| Some(Action::default()));
+    let always = evaluate(&pool, &clips, &config, vo, &mut |_| {
+        Some(Action {
+            keyframe: 1,
+            grid: 2,
+        })
+    });
+    eprintln!(
+        "keyframes per 100: never {:.1}, heuristic {:.1}, always {:.1}",
+        never.keyframes_per_100, heuristic.keyframes_per_100, always.keyframes_per_100
+    );
+    assert!(heuristic.valid_fraction > 0.5);
+    assert!(never.keyframes_per_100 < heuristic.keyframes_per_100);
+    assert!(heuristic.keyframes_per_100 < always.keyframes_per_100);
+}

@@ -79,10 +79,20 @@ pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
             grid: rng.below(GRID_ACTIONS),
         })
     });
-    // Heuristic: the VO decides every frame (agent steps get no decision).
+    // Heuristic: the VO's own rule decides every frame (the baseline).
     let heuristic = evaluate_episodes(&episodes, env, vo, &mut |_| None);
+    // The two extremes of the keyframe head, at the configured cell size.
+    let grid = vo_core::GRID_CELL_SIZES
+        .iter()
+        .position(|&c| c == vo.grid_cell_px)
+        .unwrap_or(0);
+    let fixed = |keyframe| move |_: &_| Some(Action { keyframe, grid });
+    let never = evaluate_episodes(&episodes, env, vo, &mut fixed(0));
+    let always = evaluate_episodes(&episodes, env, vo, &mut fixed(1));
     line("agent", &agent);
     line("random", &random);
     line("heuristic", &heuristic);
+    line("never", &never);
+    line("always", &always);
     Ok(())
 }

@@ -110,6 +110,17 @@ impl Env for CartPole {
     fn uses_grid_head(&self) -> bool {
         false
     }
+
+    /// The balancing rule (push towards where the pole is falling) as the
+    /// expert an imitation warm-up clones.
+    fn step_expert(&mut self) -> Option<(Step, Action)> {
+        let [_, _, theta, theta_dot] = self.state;
+        let action = Action {
+            keyframe: usize::from(theta + 0.5 * theta_dot > 0.0),
+            grid: 0,
+        };
+        Some((self.step(action), action))
+    }
 }
 
 #[cfg(test)]

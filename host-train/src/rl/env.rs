@@ -85,4 +85,10 @@ pub trait Env: Send {
     fn uses_grid_head(&self) -> bool {
         true
     }
+    /// Advance one step with the env's own expert deciding (the VO's
+    /// heuristic) and return the step with the action that expert took, for
+    /// imitation warm-up; `None` when the env has no expert.
+    fn step_expert(&mut self) -> Option<(Step, Action)> {
+        None
+    }
 }

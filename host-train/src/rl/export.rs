@@ -15,11 +15,13 @@ use agent_core::{
 use super::actor_params::ActorParams;
 use super::model::ActorCritic;
 use super::normalizer::{RunningNorm, NORM_CLIP, NORM_EPSILON};
+use super::synth_source::SynthEpisodes;
 use super::train_config::{EnvKind, TrainConfig};
 use crate::agent_policy::{
     agreement, decode_f32_model, int8_from_f32_blob, record_observations, AgentPolicy,
 };
 use crate::error::{Error, Result};
+use crate::runner::FrameSource;
 
 /// FNV-1a 64 of `text` (the configuration hash stored in blobs).
 pub fn config_hash(text: &str) -> u64 {
@@ -149,10 +151,13 @@ pub fn export_checkpoint(
     ))
 }
 
-/// Recorded rollouts of a VO training config steered by `policy`: the
-/// agent observation of every agent step of a VO run over each training
-/// slice (`[vo] sequences` x `train_frames`, at the training resolution),
-/// and the same over the validation slices (held out from calibration).
+/// Recorded rollouts of a VO training config steered by `policy` (with the
+/// config's `[vo.config]` VO settings): the agent observation of every agent
+/// step of a VO run over each training slice (`[vo] sequences` x
+/// `train_frames`, at the training resolution) or, for a `[vo.synth]`
+/// config, over [`CALIBRATION_SEQUENCES`] fixed training-range synthetic
+/// sequences; and the same over the validation slices / held-out sequences
+/// (kept out of the calibration).
 pub fn calibration_observations(
     config: &TrainConfig,
     policy: &mut AgentPolicy,
@@ -163,23 +168,48 @@ pub fn calibration_observations(
             config.run.env
         )));
     }
-    let (train, validation) = super::session::load_vo_pools(config)?;
-    let record = |pool: &[crate::rl::vo_env::Frames], policy: &mut AgentPolicy| {
+    let vo = config.vo.vo_config().map_err(Error::Export)?;
+    let record = |sources: &[&dyn FrameSource], policy: &mut AgentPolicy| {
         let mut obs = Vec::new();
-        for frames in pool {
-            obs.extend(record_observations(frames, 0..frames.len(), policy, true)?);
+        for frames in sources {
+            obs.extend(record_observations(
+                *frames,
+                0..frames.len(),
+                vo,
+                policy,
+                true,
+            )?);
         }
         Ok::<_, Error>(obs)
     };
-    let calibration = record(&train, policy)?;
+    let (calibration, held_out) = if let Some(synth) = &config.vo.synth {
+        let episodes = SynthEpisodes::new(synth)?;
+        let train = episodes.calibration(CALIBRATION_SEQUENCES)?;
+        let validation = episodes.validation()?;
+        let train: Vec<&dyn FrameSource> = train.iter().map(|s| s as &dyn FrameSource).collect();
+        let validation: Vec<&dyn FrameSource> = validation
+            .iter()
+            .map(|s| &**s as &dyn FrameSource)
+            .collect();
+        (record(&train, policy)?, record(&validation, policy)?)
+    } else {
+        let (train, validation) = super::session::load_vo_pools(config)?;
+        let train: Vec<&dyn FrameSource> = train.iter().map(|f| f as &dyn FrameSource).collect();
+        let validation: Vec<&dyn FrameSource> =
+            validation.iter().map(|f| f as &dyn FrameSource).collect();
+        (record(&train, policy)?, record(&validation, policy)?)
+    };
     if calibration.is_empty() {
         return Err(Error::Export(
             "int8 calibration: the VO produced no agent step on the training frames".into(),
         ));
     }
-    let held_out = record(&validation, policy)?;
     Ok((calibration, held_out))
 }
+
+/// Synthetic training-range sequences an int8 export of a `[vo.synth]`
+/// config calibrates on.
+pub const CALIBRATION_SEQUENCES: usize = 8;
 
 /// int8 from the f32 blob `f32_bytes` (named `what`), calibrated on the
 /// rollouts of `config` steered by the f32 policy, written to `out`.

@@ -59,6 +59,17 @@ pub struct PpoConfig {
     pub seed: u64,
     /// Network options.
     pub model: ModelConfig,
+    /// Warm-up iterations of imitation before PPO: the rollout follows the
+    /// env's expert (the VO's heuristic, [`Env::step_expert`]) and the
+    /// update minimises the cross-entropy of the actor to the expert's
+    /// actions plus the value loss on the expert's returns, so PPO starts
+    /// from the heuristic and a critic that knows its value instead of from
+    /// a uniform policy (0: off, as in the reference).
+    pub imitation_iterations: usize,
+    /// Passes over each imitation rollout (0: `epochs`); cloning a rule
+    /// from a few thousand samples needs more passes than a PPO step may
+    /// take.
+    pub imitation_epochs: usize,
 }
 
 impl Default for PpoConfig {
@@ -81,6 +92,8 @@ impl Default for PpoConfig {
             normalize_observations: true,
             seed: 0,
             model: ModelConfig::default(),
+            imitation_iterations: 0,
+            imitation_epochs: 0,
         }
     }
 }
@@ -94,6 +107,9 @@ pub struct IterationStats {
     pub env_steps: u64,
     /// Learning rate used by this update.
     pub lr: f64,
+    /// This iteration imitated the env's expert (warm-up) instead of PPO.
+    #[serde(default)]
+    pub imitation: bool,
     /// Mean reward per step over the rollout.
     pub mean_reward: f32,
     /// Fraction of valid (agent-decided) steps.
@@ -252,6 +268,11 @@ impl<E: Env> Trainer<E> {
         self.config.n_steps = n_steps.max(1);
     }
 
+    /// Whether the current iteration is an imitation warm-up iteration.
+    pub fn imitating(&self) -> bool {
+        self.iteration < self.config.imitation_iterations
+    }
+
     /// Learning rate of iteration `it` (linear decay over `iterations`).
     pub fn learning_rate(&self, it: usize) -> f64 {
         let frac = if self.config.iterations <= 1 {
@@ -389,21 +410,24 @@ impl<E: Env> Trainer<E> {
             t_net += t0.elapsed().as_secs_f64();
 
             let t0 = Instant::now();
+            let expert = self.imitating();
             let results: Vec<_> = self
                 .envs
                 .par_iter_mut()
                 .zip(sampled.actions.par_iter())
                 .map(|(env, a)| {
-                    let step = env.step(*a);
+                    let (step, action) = match expert.then(|| env.step_expert()).flatten() {
+                        Some(taken) => taken,
+                        None => (env.step(*a), *a),
+                    };
                     let next = step.done.then(|| env.reset());
-                    (step, next)
+                    (step, action, next)
                 })
                 .collect();
             t_env += t0.elapsed().as_secs_f64();
 
             let mut entries = Vec::with_capacity(n);
-            for (i, ((step, next), obs)) in results.into_iter().zip(normed).enumerate() {
-                let action = sampled.actions[i];
+            for (i, ((step, action, next), obs)) in results.into_iter().zip(normed).enumerate() {
                 if obs.valid {
                     valid_count += 1;
                     kf_requests += action.keyframe;
@@ -480,9 +504,15 @@ impl<E: Env> Trainer<E> {
         let mb = self.config.minibatch_size.max(1);
         let clip = self.config.clip_range;
         let grid_w = if self.uses_grid { 1.0f32 } else { 0.0 };
+        let imitation = self.imitating();
+        stats.imitation = imitation;
         let (mut n_mb, mut ent_sum, mut kl_sum, mut clip_sum, mut vl_sum, mut pl_sum, mut gn_sum) =
             (0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        for _ in 0..self.config.epochs {
+        let epochs = match self.config.imitation_epochs {
+            e if imitation && e > 0 => e,
+            _ => self.config.epochs,
+        };
+        for _ in 0..epochs {
             self.rng.shuffle(&mut indices);
             for chunk in indices.chunks(mb) {
                 // A one-sample tail batch has no advantage spread; skip it.
@@ -525,11 +555,16 @@ impl<E: Env> Trainer<E> {
                 let ent_kf = (lp_kf.clone().exp() * lp_kf).sum_dim(1).neg();
                 let ent_grid = (lp_grid.clone().exp() * lp_grid).sum_dim(1).neg();
                 let entropy = (ent_kf + ent_grid.mul_scalar(grid_w)).mean();
-                let log_ratio = log_prob - old_lp;
+                let log_ratio = log_prob.clone() - old_lp;
                 let ratio = log_ratio.clone().exp();
                 let pg1 = adv.clone() * ratio.clone();
                 let pg2 = adv * ratio.clone().clamp(1.0 - clip, 1.0 + clip);
-                let policy_loss = pg1.min_pair(pg2).mean().neg();
+                let policy_loss = if imitation {
+                    // Cross-entropy to the expert's actions (the buffer's).
+                    log_prob.clone().mean().neg()
+                } else {
+                    pg1.min_pair(pg2).mean().neg()
+                };
                 let value_loss = (ret - value).square().mean();
                 let loss = policy_loss.clone() + value_loss.clone().mul_scalar(self.config.vf_coef)
                     - entropy.clone().mul_scalar(self.config.ent_coef);

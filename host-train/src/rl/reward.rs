@@ -26,6 +26,12 @@ pub struct RewardConfig {
     /// Penalty per 100 tracked features, a deterministic proxy of the VO's
     /// per-frame cost (0: off).
     pub runtime_per_100_features: f32,
+    /// Penalty when the episode ends because the VO failed (reset after
+    /// lost tracking). 0 as in the reference, which has no failure term;
+    /// with the reference's gamma 0.6 the lost future reward of a failure
+    /// is invisible a few steps before it, so a keyframe that keeps the map
+    /// alive earns nothing without it.
+    pub failure: f32,
 }
 
 impl Default for RewardConfig {
@@ -35,6 +41,7 @@ impl Default for RewardConfig {
             offset: 0.2,
             keyframe: 5e-3,
             runtime_per_100_features: 0.0,
+            failure: 0.0,
         }
     }
 }

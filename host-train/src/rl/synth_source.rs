@@ -116,6 +116,20 @@ impl SynthEpisodes {
         SynthSequence::new(spec)
     }
 
+    /// `n` fixed sequences of the training range (worlds in turn, the first
+    /// seeds of the range): what an int8 export calibrates on.
+    pub fn calibration(&self, n: usize) -> Result<Vec<SynthSequence>> {
+        (0..n)
+            .map(|k| {
+                let world = self.worlds[k % self.worlds.len()];
+                let seed = self.config.train_seeds[0] + k as u64;
+                let spec =
+                    SynthSpec::training(world, seed, self.config.frames)?.with_camera(self.camera);
+                SynthSequence::new(spec)
+            })
+            .collect()
+    }
+
     /// The held-out validation sequences (worlds in turn).
     pub fn validation(&self) -> Result<Vec<Arc<SynthSequence>>> {
         (0..self.config.validation_sequences)

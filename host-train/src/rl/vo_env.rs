@@ -15,7 +15,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use vo_core::{storage_bytes, Camera, Config, Decisions, ImageView, Se3, Stage, Vo};
+use vo_core::{
+    storage_bytes, Camera, Config, Decisions, ImageView, Se3, Stage, Vo, GRID_CELL_SIZES,
+};
 
 use super::env::{Action, Env, Observation, Step, StepInfo, MAX_KEYPOINTS};
 use super::reward::{ErrorWindow, RewardConfig};
@@ -197,6 +199,8 @@ pub struct VoEnv {
     valid: bool,
     /// Fixed episode instead of random ones (evaluation).
     fixed: Option<Episode>,
+    /// Grid cell size of the last processed frame.
+    last_grid_px: u16,
 }
 
 impl VoEnv {
@@ -231,6 +235,7 @@ impl VoEnv {
             e_tran: None,
             valid: false,
             fixed: None,
+            last_grid_px: vo_config.grid_cell_px,
         }
     }
 
@@ -401,11 +406,34 @@ impl Env for VoEnv {
         }
     }
     fn step(&mut self, action: Action) -> Step {
+        self.step_with(Some(action))
+    }
+    fn step_expert(&mut self) -> Option<(Step, Action)> {
+        let step = self.step_with(None);
+        // What the heuristic did at this frame: its keyframe decision (at a
+        // valid step the VO tracks, so an inserted keyframe is its choice)
+        // and the cell size it detected with.
+        let grid = GRID_CELL_SIZES
+            .iter()
+            .position(|&c| c == self.last_grid_px)
+            .unwrap_or(0);
+        let action = Action {
+            keyframe: usize::from(step.info.keyframe_inserted),
+            grid,
+        };
+        Some((step, action))
+    }
+}
+
+impl VoEnv {
+    /// Advance one step; `None` lets the VO's heuristic decide even at a
+    /// valid step (the baseline in evaluation; its reward charges the
+    /// keyframes the heuristic inserted, so it compares with an agent's).
+    pub fn step_with(&mut self, action: Option<Action>) -> Step {
         let decided = self.valid;
-        let decisions = if decided {
-            Decisions::from_action_indices(action.keyframe, action.grid)
-        } else {
-            Decisions::HEURISTIC
+        let decisions = match action {
+            Some(a) if decided => Decisions::from_action_indices(a.keyframe, a.grid),
+            _ => Decisions::HEURISTIC,
         };
         self.t += 1;
         let (report, vo_s, render_s) = self.process(decisions);
@@ -414,7 +442,7 @@ impl Env for VoEnv {
             self.valid = false;
             return Step {
                 observation: Observation::default(),
-                reward: 0.0,
+                reward: -self.config.reward.failure,
                 done: true,
                 info: StepInfo {
                     failed: true,
@@ -425,20 +453,30 @@ impl Env for VoEnv {
             };
         };
         self.e_tran = None;
+        self.last_grid_px = report.grid_cell_px;
         let gt = self.gt_pose(self.t);
         if let (Stage::Tracking, Some(gt)) = (report.stage, gt) {
             self.e_tran = self.window.push(report.pose.translation, gt.translation);
         } else {
             self.window.clear();
         }
-        let reward = if decided {
+        let failed = report.stage == Stage::Lost;
+        let keyframe_charged = match action {
+            Some(a) => a.keyframe == 1,
+            None => report.keyframe_inserted,
+        };
+        let mut reward = if decided {
             self.config
                 .reward
-                .reward(self.e_tran, action.keyframe == 1, report.tracked)
+                .reward(self.e_tran, keyframe_charged, report.tracked)
         } else {
             0.0
         };
-        let failed = report.stage == Stage::Lost;
+        if failed {
+            // Credited to the last valid step by the masked buffer when
+            // this step itself is invalid (relocalisation ran out).
+            reward -= self.config.reward.failure;
+        }
         let done = failed || self.t + 1 >= self.end;
         let observation = observe(&report, self.privileged());
         self.valid = observation.valid;

@@ -83,13 +83,9 @@ pub fn evaluate_episodes(
         let mut obs = env.reset();
         let (mut est, mut gt) = (Vec::new(), Vec::new());
         loop {
-            let action = policy(&obs).unwrap_or_default();
+            let action = policy(&obs);
             valid += usize::from(obs.valid);
-            let step = if obs.valid {
-                env.step(action)
-            } else {
-                env.step(Action::default())
-            };
+            let step = env.step_with(action);
             steps += 1;
             reward += f64::from(step.reward);
             keyframes += usize::from(step.info.keyframe_inserted);
