@@ -33,6 +33,12 @@ pub struct SynthEnvConfig {
     pub validation_seed: u64,
     /// Frames per validation sequence.
     pub validation_frames: usize,
+    /// Frame rates a training episode is rendered at, one drawn per episode
+    /// (frame-rate augmentation: the same kind of trajectory at a higher
+    /// rate moves less per frame, so training also sees the slow, hovering
+    /// regime of real flights, where keyframes are rare). Validation keeps
+    /// the generator's 20 Hz.
+    pub fps: Vec<f64>,
 }
 
 impl Default for SynthEnvConfig {
@@ -48,6 +54,7 @@ impl Default for SynthEnvConfig {
             validation_sequences: 8,
             validation_seed: TRAIN_SEED_END,
             validation_frames: 100,
+            fps: vec![20.0],
         }
     }
 }
@@ -112,7 +119,13 @@ impl SynthEpisodes {
         let [a, b] = self.config.train_seeds;
         let seed = a + rng.below((b - a) as usize) as u64;
         let world = self.worlds[rng.below(self.worlds.len())];
-        let spec = SynthSpec::training(world, seed, self.config.frames)?.with_camera(self.camera);
+        let mut spec =
+            SynthSpec::training(world, seed, self.config.frames)?.with_camera(self.camera);
+        if self.config.fps.len() > 1 {
+            spec.fps = self.config.fps[rng.below(self.config.fps.len())];
+        } else if let Some(&fps) = self.config.fps.first() {
+            spec.fps = fps;
+        }
         SynthSequence::new(spec)
     }
 
