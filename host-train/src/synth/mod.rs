@@ -286,6 +286,8 @@ impl SynthSequence {
         let scene = worlds::build_around(spec.world, spec.seed, &poses, &up);
         let exposure = spec.photometric.schedule(times.len(), spec.seed);
         let remap = Remap::new(&spec.camera);
+        // built once per process, here rather than inside the first render
+        photometric::noise_table();
         Ok(Self {
             spec,
             scene,

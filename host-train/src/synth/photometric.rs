@@ -4,6 +4,7 @@
 use vo_core::{Camera, Distortion, Vec2};
 
 use super::rng::{mix64, Rng};
+use super::texture::round_small;
 
 /// Photometric settings of a sequence.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -138,27 +139,65 @@ impl Photometric {
         let read2 = (self.read_noise * self.read_noise) as f32;
         let shot = self.shot_noise as f32;
         let noisy = read2 > 0.0 || shot > 0.0;
+        let table = noise_table();
         for j in 0..h {
             let vy = falloff((j as f64 - camera.cy) / camera.fy) * gain;
             let row = j * w;
-            let src = &radiance[row..row + w];
-            let dst = &mut out[row..row + w];
-            for (i, (s, d)) in src.iter().zip(dst.iter_mut()).enumerate() {
-                let mut x = s * vy * col[i];
+            let (Some(src), Some(dst)) = (radiance.get(row..row + w), out.get_mut(row..row + w))
+            else {
+                return;
+            };
+            // each piece of a row reads the normal table from its own
+            // offset, drawn per (frame, row, piece): one hash per piece
+            // instead of one per pixel, and a loop that vectorises
+            for (piece, ((src, dst), col)) in src
+                .chunks(NOISE_PIECE)
+                .zip(dst.chunks_mut(NOISE_PIECE))
+                .zip(col.chunks(NOISE_PIECE))
+                .enumerate()
+            {
+                let key = noise_seed ^ mix64(((j as u64) << 20) | piece as u64);
+                let off = (mix64(key) >> 48) as usize;
+                let noise = &table[off..off + src.len()];
                 if noisy {
-                    // Irwin-Hall(4) from one hash: an approximately normal
-                    // draw, deterministic per (frame, pixel)
-                    let r = mix64(noise_seed ^ (row + i) as u64);
-                    let sum =
-                        (r & 0xffff) + ((r >> 16) & 0xffff) + ((r >> 32) & 0xffff) + (r >> 48);
-                    // mean 2 * 65535, variance 4 / 12 * 65535^2
-                    let n = (sum as f32 - 131_070.0) * (1.0 / 37_837.0);
-                    x += n * (read2 + shot * x.max(0.0)).sqrt();
+                    for (((s, d), c), &n) in src.iter().zip(dst.iter_mut()).zip(col).zip(noise) {
+                        let x = s * vy * c;
+                        let sigma = (read2 + shot * x.max(0.0)).sqrt();
+                        let x = x + n as f32 * (1.0 / NOISE_SCALE) * sigma;
+                        *d = round_small(x.clamp(0.0, 255.0)) as u8;
+                    }
+                } else {
+                    for ((s, d), c) in src.iter().zip(dst.iter_mut()).zip(col) {
+                        *d = round_small((s * vy * c).clamp(0.0, 255.0)) as u8;
+                    }
                 }
-                *d = (x + 0.5).clamp(0.0, 255.0) as u8;
             }
         }
     }
+}
+
+/// Entries of the normal table a row piece can start at (`2^16`).
+const NOISE_OFFSETS: usize = 1 << 16;
+/// Longest run of pixels that reads the table from one offset.
+const NOISE_PIECE: usize = 512;
+/// Table entries per standard deviation (`i8` entries: +-3.97 sigma).
+const NOISE_SCALE: f32 = 32.0;
+
+/// A fixed table of standard normal draws times [`NOISE_SCALE`], rounded
+/// to `i8` (built once per process from a fixed seed): sensor noise reads
+/// it at per-row seeded offsets, far cheaper than a hash per pixel.
+pub(crate) fn noise_table() -> &'static [i8] {
+    static TABLE: std::sync::OnceLock<Vec<i8>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut rng = Rng::derive(0x0015_E000, 0x7AB1E);
+        (0..NOISE_OFFSETS + NOISE_PIECE)
+            .map(|_| {
+                (rng.normal() * NOISE_SCALE as f64)
+                    .round()
+                    .clamp(-127.0, 127.0) as i8
+            })
+            .collect()
+    })
 }
 
 /// Maps a distorted camera's pixels into a larger ideal pinhole render.

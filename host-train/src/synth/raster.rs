@@ -11,7 +11,7 @@
 use vo_core::{Camera, Se3, Vec3};
 
 use super::scene::{Quad, Scene};
-use super::texture::{fixed8, LOG2_SIZE};
+use super::texture::{round_small, SampleScratch, LOG2_SIZE, TEXTURE_SIZE};
 
 /// Nearest depth rendered (metres).
 pub const NEAR: f64 = 0.05;
@@ -174,15 +174,15 @@ pub fn render(scene: &Scene, camera: &Camera, t_cam_world: &Se3, target: &mut Re
     target.shaders = shaders;
 }
 
-/// How a visible quad maps pixels to depth and texels: `1/z`, `z * u'` and
-/// `z * v'` are affine in pixel coordinates.
+/// How a visible quad maps pixels to depth and texels: `1/z`, `z * u` and
+/// `z * v` (texel coordinates times `1/z`) are affine in pixel coordinates,
+/// so `u = (z u) / (1/z)` needs no subtraction per pixel (no cancellation
+/// in `f32`).
 #[derive(Clone, Copy, Debug)]
 struct Shader {
     w: [f64; 3],
     u: [f64; 3],
     v: [f64; 3],
-    cu: f64,
-    cv: f64,
     texture: &'static super::texture::Texture,
     gain: f32,
     bias: f32,
@@ -206,12 +206,17 @@ impl Shader {
                 (f.z - f.x * cx / fx - f.y * cy / fy) * k,
             ]
         };
+        let w = affine(&n, 1.0 / c);
+        // texel u = z (du . d) u_texels - cu, and 1 = z (w . (i, j, 1)), so
+        // u / z = (du . d) u_texels - cu w: affine too
+        let cu = o.dot(&du) * quad.u_texels - quad.u_offset;
+        let cv = o.dot(&dv) * quad.v_texels - quad.v_offset;
+        let su = affine(&du, quad.u_texels);
+        let sv = affine(&dv, quad.v_texels);
         Self {
-            w: affine(&n, 1.0 / c),
-            u: affine(&du, quad.u_texels),
-            v: affine(&dv, quad.v_texels),
-            cu: o.dot(&du) * quad.u_texels - quad.u_offset,
-            cv: o.dot(&dv) * quad.v_texels - quad.v_offset,
+            w,
+            u: [0, 1, 2].map(|k| su[k] - cu * w[k]),
+            v: [0, 1, 2].map(|k| sv[k] - cv * w[k]),
             texture: quad.texture,
             gain: quad.gain,
             bias: quad.bias,
@@ -223,13 +228,13 @@ impl Shader {
 /// enough for the fixed-trip-count inner loops to vectorise.
 pub(crate) const CHUNK: usize = 32;
 
-/// `0.0, 1.0, ..., CHUNK - 1` as `f64`: pixel columns as `base + LANE[k]`
-/// (exact), so the loops need no integer-to-float conversion per pixel.
-const LANE: [f64; CHUNK] = {
+/// `0.0, 1.0, ..., CHUNK - 1`: pixel columns relative to a chunk's first
+/// pixel, so the loops need no integer-to-float conversion per pixel.
+const LANE: [f32; CHUNK] = {
     let mut l = [0.0; CHUNK];
     let mut k = 0;
     while k < CHUNK {
-        l[k] = k as f64;
+        l[k] = k as f32;
         k += 1;
     }
     l
@@ -275,10 +280,13 @@ fn visibility(cq: &ClippedQuad, sh: &Shader, id: u32, tgt: &mut RenderTarget) {
         let inv = &mut tgt.inv_depth[span.clone()];
         let ids = &mut tgt.ids[span];
         let mut winv = [0f32; CHUNK];
+        let w0 = sh.w[0] as f32;
         for (c, (inv, ids)) in inv.chunks_mut(CHUNK).zip(ids.chunks_mut(CHUNK)).enumerate() {
-            let base = (i0 + c * CHUNK) as f64;
+            // the chunk's first pixel in f64, the steps across it in f32
+            // (4 lanes per register)
+            let wb = (sh.w[0] * (i0 + c * CHUNK) as f64 + wrow) as f32;
             for (wv, lane) in winv.iter_mut().zip(LANE) {
-                *wv = (sh.w[0] * (base + lane) + wrow) as f32;
+                *wv = w0 * lane + wb;
             }
             // selects, not branches: the loop vectorises
             for ((ip, idp), &wv) in inv.iter_mut().zip(ids.iter_mut()).zip(&winv) {
@@ -295,6 +303,7 @@ fn visibility(cq: &ClippedQuad, sh: &Shader, id: u32, tgt: &mut RenderTarget) {
 #[inline(never)]
 fn shade(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
     let w = tgt.width;
+    let mut scratch = Scratch::default();
     for (j, ((ids, rad), depth)) in tgt
         .ids
         .chunks_exact(w)
@@ -310,7 +319,7 @@ fn shade(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
             let b = ids[a..].iter().position(|&x| x != id).map_or(w, |n| a + n);
             let (rad, depth) = (&mut rad[a..b], &mut depth[a..b]);
             match shaders.get(id as usize) {
-                Some(sh) => shade_run(sh, jf, a, background, rad, depth),
+                Some(sh) => shade_run(sh, jf, a, background, rad, depth, &mut scratch),
                 None => {
                     rad.fill(background);
                     depth.fill(f32::INFINITY);
@@ -321,79 +330,119 @@ fn shade(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
     }
 }
 
+/// Per-chunk arrays of [`shade_run`], initialised once per frame.
+struct Scratch {
+    fu: [i32; CHUNK],
+    fv: [i32; CHUNK],
+    z: [f32; CHUNK],
+    /// All ones where the pixel sees the surface (in front of the camera).
+    ok: [u32; CHUNK],
+    values: [f32; CHUNK],
+    sample: SampleScratch,
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Self {
+            fu: [0; CHUNK],
+            fv: [0; CHUNK],
+            z: [0.0; CHUNK],
+            ok: [0; CHUNK],
+            values: [0.0; CHUNK],
+            sample: SampleScratch::default(),
+        }
+    }
+}
+
 /// Shade the run of pixels `a..a + rad.len()` of row `jf` that all see
-/// `sh`. Per chunk, a vectorisable pass computes each pixel's exact
-/// ray-plane intersection (one divide), fixed-point texel coordinates and
-/// mip level; a second pass samples the texture. The arithmetic is the
-/// per-pixel formula's, operation for operation, so the result is
-/// bit-identical to it (test `chunked_shading_is_bit_identical_to_per_pixel`).
+/// `sh`. Per chunk, a vectorisable `f32` pass (4 lanes) computes each
+/// pixel's ray-plane intersection (one divide) and fixed-point texel
+/// coordinates from the chunk's first pixel's terms (in `f64`, shifted by
+/// whole texture periods so the `f32` values stay small); the mip level is
+/// chosen once per chunk from the texel footprint at its centre; then the
+/// texture is sampled in vectorisable passes too.
 #[inline(always)]
-fn shade_run(sh: &Shader, jf: f64, a: usize, background: f32, rad: &mut [f32], depth: &mut [f32]) {
+fn shade_run(
+    sh: &Shader,
+    jf: f64,
+    a: usize,
+    background: f32,
+    rad: &mut [f32],
+    depth: &mut [f32],
+    s: &mut Scratch,
+) {
+    const PERIOD: f64 = TEXTURE_SIZE as f64;
     let wrow = sh.w[1] * jf + sh.w[2];
     let urow = sh.u[1] * jf + sh.u[2];
     let vrow = sh.v[1] * jf + sh.v[2];
-    let mut fu = [0i32; CHUNK];
-    let mut fv = [0i32; CHUNK];
-    let mut level = [0u32; CHUNK];
-    let mut zs32 = [0f32; CHUNK];
-    // all ones where the pixel sees the surface (in front of the camera)
-    let mut ok = [0u32; CHUNK];
     for (c, (rad, depth)) in rad
         .chunks_mut(CHUNK)
         .zip(depth.chunks_mut(CHUNK))
         .enumerate()
     {
         let base = (a + c * CHUNK) as f64;
-        for k in 0..CHUNK {
-            let i = base + LANE[k];
-            let winv = sh.w[0] * i + wrow;
-            let z = 1.0 / winv;
-            let su = sh.u[0] * i + urow;
-            let sv = sh.v[0] * i + vrow;
-            let tu = su * z - sh.cu;
-            let tv = sv * z - sh.cv;
-            // screen-space texel footprint: d(tu)/di = z (u_i - z su w_i), ...
-            let zs = z * z;
-            let dui = z * sh.u[0] - zs * su * sh.w[0];
-            let dvi = z * sh.v[0] - zs * sv * sh.w[0];
-            let duj = z * sh.u[1] - zs * su * sh.w[1];
-            let dvj = z * sh.v[1] - zs * sv * sh.w[1];
-            let rho2 = (dui * dui + dvi * dvi).max(duj * duj + dvj * dvj);
-            fu[k] = fixed8(tu);
-            fv[k] = fixed8(tv);
-            level[k] = mip_level(rho2);
-            zs32[k] = z as f32;
-            ok[k] = if winv > 0.0 { u32::MAX } else { 0 };
-        }
-        let l = level[0];
-        let values = if level.iter().all(|&x| x == l) {
-            // the common case: one mip level for the whole chunk, so the
-            // texel addressing vectorises too
-            sh.texture.sample_chunk(&fu, &fv, l)
+        let wb = sh.w[0] * base + wrow;
+        let ub = sh.u[0] * base + urow;
+        let vb = sh.v[0] * base + vrow;
+        // texels repeat every PERIOD (posters are mapped once, inside one
+        // period), so subtract the whole periods of the chunk's first texel
+        let (pu, pv) = if wb > 0.0 {
+            (
+                ((ub / wb) * (1.0 / PERIOD)) as i64 as f64 * PERIOD,
+                ((vb / wb) * (1.0 / PERIOD)) as i64 as f64 * PERIOD,
+            )
         } else {
-            let mut v = [0f32; CHUNK];
-            for (k, v) in v.iter_mut().enumerate() {
-                *v = sh.texture.sample_fixed(fu[k], fv[k], level[k]);
-            }
-            v
+            (0.0, 0.0)
         };
+        // 256 x: 8 fractional bits of fixed point
+        let u0 = ((sh.u[0] - pu * sh.w[0]) * 256.0) as f32;
+        let v0 = ((sh.v[0] - pv * sh.w[0]) * 256.0) as f32;
+        let ub = ((ub - pu * wb) * 256.0) as f32;
+        let vb = ((vb - pv * wb) * 256.0) as f32;
+        let (w0, wb) = (sh.w[0] as f32, wb as f32);
+        for (k, &l) in LANE.iter().enumerate() {
+            let winv = w0 * l + wb;
+            let z = 1.0 / winv;
+            s.fu[k] = round_small((u0 * l + ub) * z);
+            s.fv[k] = round_small((v0 * l + vb) * z);
+            s.z[k] = z;
+            s.ok[k] = if winv > 0.0 { u32::MAX } else { 0 };
+        }
+        let centre = base + ((rad.len() - 1) / 2) as f64;
+        let level = mip_level(footprint2(sh, centre, jf));
+        sh.texture
+            .sample_chunk(&s.fu, &s.fv, level, &mut s.values, &mut s.sample);
         // not ok: behind the camera or NaN (degenerate plane), nothing
         // seen; bit selects so the loop vectorises
         let (inf, bg) = (f32::INFINITY.to_bits(), background.to_bits());
         for (k, (rp, dp)) in rad.iter_mut().zip(depth.iter_mut()).enumerate() {
-            let m = ok[k];
-            let v = values[k] * sh.gain + sh.bias;
-            *dp = f32::from_bits((zs32[k].to_bits() & m) | (inf & !m));
+            let m = s.ok[k];
+            let v = s.values[k] * sh.gain + sh.bias;
+            *dp = f32::from_bits((s.z[k].to_bits() & m) | (inf & !m));
             *rp = f32::from_bits((v.to_bits() & m) | (bg & !m));
         }
     }
 }
 
+/// Squared screen-space texel footprint of `sh` at pixel `(i, j)`: the
+/// larger of `|d(u, v)/di|^2` and `|d(u, v)/dj|^2` (NaN where the plane
+/// is degenerate).
+fn footprint2(sh: &Shader, i: f64, j: f64) -> f64 {
+    let z = 1.0 / (sh.w[0] * i + sh.w[1] * j + sh.w[2]);
+    let su = sh.u[0] * i + sh.u[1] * j + sh.u[2];
+    let sv = sh.v[0] * i + sh.v[1] * j + sh.v[2];
+    // d(su z)/di = z (u_i - z su w_i), ...
+    let zs = z * z;
+    let dui = z * sh.u[0] - zs * su * sh.w[0];
+    let dvi = z * sh.v[0] - zs * sv * sh.w[0];
+    let duj = z * sh.u[1] - zs * su * sh.w[1];
+    let dvj = z * sh.v[1] - zs * sv * sh.w[1];
+    (dui * dui + dvi * dvi).max(duj * duj + dvj * dvj)
+}
+
 /// The mip level for a squared texel footprint `rho2`: `round(log2(rho))`
-/// clamped to the coarsest level, exactly, from the exponent bits alone
-/// (`rho2 = m 2^e`, `m` in `[1, 2)`); 0 for `rho2 <= 1` and NaN. Written
-/// with 32-bit integer selects so it vectorises.
-#[inline(always)]
+/// clamped to the coarsest level, from the exponent bits alone
+/// (`rho2 = m 2^e`, `m` in `[1, 2)`); 0 for `rho2 <= 1` and NaN.
 fn mip_level(rho2: f64) -> u32 {
     let biased = ((rho2.to_bits() >> 52) & 0x7ff) as u32;
     // rho2 > 1 means biased >= 1023, so this never wraps where it is used
@@ -410,69 +459,68 @@ mod tests {
     use super::*;
     use crate::synth::{SynthSequence, SynthSpec, WorldFamily};
 
-    /// The straightforward per-pixel shader the chunked one replaced.
-    fn shade_per_pixel(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
+    /// A straightforward per-pixel shader in `f64` (exact ray-plane
+    /// intersection, texel coordinates rounded once), with the mip level
+    /// the chunked shader picks for the pixel's chunk: the reference the
+    /// `f32` chunked shader must match.
+    fn shade_reference(shaders: &[Shader], background: f32, tgt: &RenderTarget) -> Vec<f32> {
         let w = tgt.width;
+        let mut out = vec![background; w * tgt.height];
         for j in 0..tgt.height {
-            for i in 0..w {
-                let p = j * w + i;
-                let Some(sh) = tgt.ids.get(p).and_then(|&id| shaders.get(id as usize)) else {
-                    tgt.radiance[p] = background;
-                    tgt.depth[p] = f32::INFINITY;
-                    continue;
-                };
-                let (i, jf) = (i as f64, j as f64);
-                let winv = sh.w[0] * i + (sh.w[1] * jf + sh.w[2]);
-                if winv.is_nan() || winv <= 0.0 {
-                    tgt.radiance[p] = background;
-                    tgt.depth[p] = f32::INFINITY;
-                    continue;
+            let row = &tgt.ids[j * w..(j + 1) * w];
+            let jf = j as f64;
+            let mut a = 0;
+            while a < w {
+                let id = row[a];
+                let b = row[a..].iter().position(|&x| x != id).map_or(w, |n| a + n);
+                if let Some(sh) = shaders.get(id as usize) {
+                    for i in a..b {
+                        let c0 = a + (i - a) / CHUNK * CHUNK;
+                        let len = (b - c0).min(CHUNK);
+                        let centre = (c0 + (len - 1) / 2) as f64;
+                        let level = mip_level(footprint2(sh, centre, jf));
+                        let fi = i as f64;
+                        let winv = sh.w[0] * fi + sh.w[1] * jf + sh.w[2];
+                        if winv.is_nan() || winv <= 0.0 {
+                            continue;
+                        }
+                        let tu = (sh.u[0] * fi + sh.u[1] * jf + sh.u[2]) / winv;
+                        let tv = (sh.v[0] * fi + sh.v[1] * jf + sh.v[2]) / winv;
+                        let t = sh.texture.sample(tu, tv, level as usize);
+                        out[j * w + i] = t * sh.gain + sh.bias;
+                    }
                 }
-                let z = 1.0 / winv;
-                let su = sh.u[0] * i + (sh.u[1] * jf + sh.u[2]);
-                let sv = sh.v[0] * i + (sh.v[1] * jf + sh.v[2]);
-                let (tu, tv) = (su * z - sh.cu, sv * z - sh.cv);
-                let zs = z * z;
-                let dui = z * sh.u[0] - zs * su * sh.w[0];
-                let dvi = z * sh.v[0] - zs * sv * sh.w[0];
-                let duj = z * sh.u[1] - zs * su * sh.w[1];
-                let dvj = z * sh.v[1] - zs * sv * sh.w[1];
-                let rho2 = (dui * dui + dvi * dvi).max(duj * duj + dvj * dvj);
-                let level = if rho2.is_nan() || rho2 <= 1.0 {
-                    0
-                } else {
-                    let e = ((rho2.to_bits() >> 52) & 0x7ff) as i64 - 1023;
-                    ((e + 1) >> 1) as usize
-                };
-                tgt.depth[p] = z as f32;
-                tgt.radiance[p] = sh.texture.sample(tu, tv, level) * sh.gain + sh.bias;
+                a = b;
             }
         }
+        out
     }
 
     #[test]
-    fn chunked_shading_is_bit_identical_to_per_pixel() {
+    fn chunked_f32_shading_matches_the_f64_per_pixel_shader() {
         let mut target = RenderTarget::default();
         for world in WorldFamily::ALL {
             let seq = SynthSequence::new(SynthSpec::new(world, 11).with_frames(40)).unwrap();
             for i in [0, 17, 39] {
                 let pose = seq.poses()[i].inverse();
                 render(seq.scene(), seq.camera(), &pose, &mut target);
-                let (rad, depth) = (target.radiance.clone(), target.depth.clone());
-                let shaders = target.shaders.clone();
-                shade_per_pixel(&shaders, seq.scene().background, &mut target);
+                let reference = shade_reference(&target.shaders, seq.scene().background, &target);
+                // texel coordinates in f32 differ by far less than a texel,
+                // so radiance differs by a small fraction of a grey level
+                // (at most a few pixels on steep texture edges by more)
+                let diffs: Vec<f32> = target
+                    .radiance
+                    .iter()
+                    .zip(&reference)
+                    .map(|(a, b)| (a - b).abs())
+                    .collect();
+                let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;
+                let over = diffs.iter().filter(|&&d| d > 1.0).count();
+                eprintln!("{world} frame {i}: mean difference {mean:.4}, {over} over 1");
+                assert!(mean < 0.005, "{world} frame {i}: mean difference {mean}");
                 assert!(
-                    rad.iter()
-                        .zip(&target.radiance)
-                        .all(|(a, b)| a.to_bits() == b.to_bits()),
-                    "{world} frame {i}: radiance differs"
-                );
-                assert!(
-                    depth
-                        .iter()
-                        .zip(&target.depth)
-                        .all(|(a, b)| a.to_bits() == b.to_bits()),
-                    "{world} frame {i}: depth differs"
+                    over * 1000 < diffs.len(),
+                    "{world} frame {i}: {over} pixels differ by more than 1"
                 );
             }
         }

@@ -340,3 +340,68 @@ fn fast_corners_track_with_klt_to_their_ground_truth_positions() {
         assert!(good * 10 >= total * 7, "{world}: {good} of {total} tracked");
     }
 }
+
+/// The table-based sensor noise has the configured spread, no bias, and
+/// neither neighbouring rows nor consecutive frames share it.
+#[test]
+fn sensor_noise_has_the_configured_spread_and_is_fresh_per_row_and_frame() {
+    let spec = SynthSpec::new(WorldFamily::Office, 3).with_frames(4);
+    let clean = SynthSequence::new(spec.clone().with_photometric(Photometric::ideal())).unwrap();
+    let noisy = Photometric {
+        read_noise: 3.0,
+        ..Photometric::ideal()
+    };
+    let noisy = SynthSequence::new(spec.with_photometric(noisy)).unwrap();
+    let (mut c, mut n) = (FrameBuffer::default(), FrameBuffer::default());
+    let mut residuals = Vec::new();
+    for i in [1, 2] {
+        clean.render(i, &mut c).unwrap();
+        noisy.render(i, &mut n).unwrap();
+        // mid-grey pixels only, so clipping at 0 / 255 plays no part
+        let r: Vec<f64> = c
+            .image()
+            .iter()
+            .zip(n.image())
+            .map(|(&a, &b)| {
+                if (20..235).contains(&a) {
+                    b as f64 - a as f64
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
+        residuals.push(r);
+    }
+    let w = c.size().0;
+    let corr = |a: &[f64], b: &[f64]| {
+        let pairs: Vec<(f64, f64)> = a
+            .iter()
+            .zip(b)
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|(&x, &y)| (x, y))
+            .collect();
+        let n = pairs.len() as f64;
+        let (ma, mb) = (
+            pairs.iter().map(|p| p.0).sum::<f64>() / n,
+            pairs.iter().map(|p| p.1).sum::<f64>() / n,
+        );
+        let cov = pairs.iter().map(|p| (p.0 - ma) * (p.1 - mb)).sum::<f64>() / n;
+        let va = pairs.iter().map(|p| (p.0 - ma).powi(2)).sum::<f64>() / n;
+        let vb = pairs.iter().map(|p| (p.1 - mb).powi(2)).sum::<f64>() / n;
+        (ma, va.sqrt(), cov / (va * vb).sqrt())
+    };
+    let r = &residuals[0];
+    let (mean, std, _) = corr(r, r);
+    // sigma 3 plus the rounding of both images (variance 1/12 each)
+    assert!(mean.abs() < 0.05, "noise mean {mean}");
+    assert!(
+        (std - (9.0f64 + 1.0 / 6.0).sqrt()).abs() < 0.1,
+        "noise std {std}"
+    );
+    let (_, _, rows) = corr(&r[..r.len() - w], &r[w..]);
+    let (_, _, cols) = corr(&r[..r.len() - 1], &r[1..]);
+    let (_, _, frames) = corr(r, &residuals[1]);
+    for (what, rho) in [("rows", rows), ("columns", cols), ("frames", frames)] {
+        assert!(rho.abs() < 0.02, "neighbouring {what} correlate: {rho}");
+    }
+}

@@ -58,56 +58,104 @@ impl TextureKind {
     }
 }
 
-/// Storage of one texture: every mip level (4/3 of level 0) padded to a
-/// power of two, so a texel index masked by `DATA_LEN - 1` is provably in
-/// bounds (the compiler drops the per-sample bounds checks).
+/// Storage of one texture: every mip level, each stored with one extra
+/// (wrapped) column and row, padded to a power of two, so a texel index
+/// masked by `DATA_LEN - 1` is provably in bounds (the compiler drops the
+/// per-sample bounds checks) and a bilinear sample reads two adjacent
+/// texel pairs, never wrapping inside a pair.
 const DATA_LEN: usize = 1 << (2 * LOG2_SIZE + 1);
 
 /// A square greyscale texture with its full mip chain.
 #[derive(Clone, Debug)]
 pub struct Texture {
-    /// All levels back to back, level 0 first, zero padded to `DATA_LEN`.
-    data: Box<[u8; DATA_LEN]>,
+    /// All levels back to back, level 0 first, each `(size + 1)^2` texels
+    /// (row `size` repeats row 0, column `size` column 0), zero padded to
+    /// `DATA_LEN + 1` (the pair at the last masked index is in bounds).
+    data: Box<[u8; DATA_LEN + 1]>,
     /// Start of each level in `data`.
     offsets: [usize; LOG2_SIZE as usize + 1],
+}
+
+/// Per-chunk arrays of [`Texture::sample_chunk`], kept across calls so
+/// that no call initialises them.
+#[derive(Clone, Debug)]
+pub(crate) struct SampleScratch {
+    ax: [f32; CHUNK],
+    ay: [f32; CHUNK],
+    idx: [u32; CHUNK],
+    top: [u32; CHUNK],
+    bot: [u32; CHUNK],
+}
+
+impl Default for SampleScratch {
+    fn default() -> Self {
+        Self {
+            ax: [0.0; CHUNK],
+            ay: [0.0; CHUNK],
+            idx: [0; CHUNK],
+            top: [0; CHUNK],
+            bot: [0; CHUNK],
+        }
+    }
+}
+
+/// `1.5 * 2^23`: adding it to an `f32` of magnitude below `2^22` leaves
+/// `round(x)` in the low mantissa bits.
+const MAGIC: f32 = 12_582_912.0;
+
+/// `round(x)` for `|x| < 2^22` (anything else gives some integer, never
+/// a failure): the rounding trick, which vectorises on baseline SSE2
+/// where a saturating `as i32` does not.
+#[inline(always)]
+pub(crate) fn round_small(x: f32) -> i32 {
+    ((x + MAGIC).to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32)
 }
 
 impl Texture {
     /// Bake a texture from `TEXTURE_SIZE^2` level-0 values in `[0, 1]`
     /// (row-major); missing values read as 0.
     pub fn from_values(values: &[f32]) -> Self {
-        let mut data = Vec::with_capacity(TEXTURE_SIZE * TEXTURE_SIZE * 4 / 3 + 1);
-        data.extend(
-            values
-                .iter()
-                .take(TEXTURE_SIZE * TEXTURE_SIZE)
-                .map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8),
-        );
-        data.resize(TEXTURE_SIZE * TEXTURE_SIZE, 0);
+        let mut level: Vec<u8> = values
+            .iter()
+            .take(TEXTURE_SIZE * TEXTURE_SIZE)
+            .map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
+            .collect();
+        level.resize(TEXTURE_SIZE * TEXTURE_SIZE, 0);
+        let mut data = Vec::with_capacity(DATA_LEN + 1);
         let mut offsets = [0usize; LOG2_SIZE as usize + 1];
         let mut size = TEXTURE_SIZE;
-        for level in 1..=LOG2_SIZE as usize {
-            let prev = offsets[level - 1];
-            offsets[level] = data.len();
+        for (l, offset) in offsets.iter_mut().enumerate() {
+            *offset = data.len();
+            for y in 0..=size {
+                let row = &level[(y % size) * size..][..size];
+                data.extend_from_slice(row);
+                data.push(row[0]);
+            }
+            if l == LOG2_SIZE as usize {
+                break;
+            }
             let half = size / 2;
+            let mut next = Vec::with_capacity(half * half);
             for y in 0..half {
                 for x in 0..half {
-                    let p = prev + 2 * y * size + 2 * x;
-                    let s = data[p] as u32
-                        + data[p + 1] as u32
-                        + data[p + size] as u32
-                        + data[p + size + 1] as u32;
-                    data.push(((s + 2) / 4) as u8);
+                    let p = 2 * y * size + 2 * x;
+                    let s = level[p] as u32
+                        + level[p + 1] as u32
+                        + level[p + size] as u32
+                        + level[p + size + 1] as u32;
+                    next.push(((s + 2) / 4) as u8);
                 }
             }
+            level = next;
             size = half;
         }
-        data.resize(DATA_LEN, 0);
-        // the levels fill 4/3 of level 0 < DATA_LEN, so the length is exact
+        data.resize(DATA_LEN + 1, 0);
+        // the padded levels fill about 1.34 x level 0 < DATA_LEN, so the
+        // length is exact
         let data = data
             .into_boxed_slice()
             .try_into()
-            .expect("texture storage resized to DATA_LEN");
+            .expect("texture storage resized to DATA_LEN + 1");
         Self { data, offsets }
     }
 
@@ -119,109 +167,79 @@ impl Texture {
     /// Bilinear sample at level-0 texel coordinates `(u, v)` (texel centres
     /// at `+0.5`) from mip `level`, wrapping around the edges; weights are
     /// quantised to 1/256 of a texel.
-    #[inline(always)]
     pub fn sample(&self, u: f64, v: f64, level: usize) -> f32 {
-        self.sample_fixed(fixed8(u), fixed8(v), level.min(LOG2_SIZE as usize) as u32)
+        let fixed = |x: f64| ((x * 256.0).round() as i64) as i32;
+        self.sample_fixed(fixed(u), fixed(v), level.min(LOG2_SIZE as usize) as u32)
     }
 
     /// [`Texture::sample`] at fixed-point coordinates `round(256 u)`,
-    /// `round(256 v)` (from [`fixed8`]).
-    #[inline(always)]
+    /// `round(256 v)`.
     pub fn sample_fixed(&self, fu: i32, fv: i32, level: u32) -> f32 {
-        let level = level.min(LOG2_SIZE);
-        let size = TEXTURE_SIZE >> level;
-        let mask = size - 1;
-        // the arithmetic shift floors negative coordinates too and masking
-        // wraps, so even far-off or NaN coordinates index safely; wrapping
-        // i32 arithmetic keeps the low bits exact
-        let x = (fu >> level).wrapping_sub(128);
-        let y = (fv >> level).wrapping_sub(128);
-        let ax = (x & 255) as f32 * (1.0 / 256.0);
-        let ay = (y & 255) as f32 * (1.0 / 256.0);
-        let x0 = (x >> 8) as usize & mask;
-        let y0 = (y >> 8) as usize & mask;
-        let x1 = (x0 + 1) & mask;
-        let y1 = (y0 + 1) & mask;
-        let base = self.offsets[level as usize];
-        let (row0, row1) = (base + y0 * size, base + y1 * size);
-        let d = &*self.data;
-        let t00 = d[(row0 + x0) & (DATA_LEN - 1)] as f32;
-        let t10 = d[(row0 + x1) & (DATA_LEN - 1)] as f32;
-        let t01 = d[(row1 + x0) & (DATA_LEN - 1)] as f32;
-        let t11 = d[(row1 + x1) & (DATA_LEN - 1)] as f32;
-        let top = t00 + (t10 - t00) * ax;
-        let bot = t01 + (t11 - t01) * ax;
-        top + (bot - top) * ay
+        let mut out = [0f32; CHUNK];
+        let mut scratch = SampleScratch::default();
+        self.sample_chunk(&[fu; CHUNK], &[fv; CHUNK], level, &mut out, &mut scratch);
+        out[0]
     }
 
     /// [`Texture::sample_fixed`] of `CHUNK` pixels that share one mip level,
     /// in passes that vectorise (addressing, then the loads, then the
-    /// lerps); the same arithmetic, so bit-identical per pixel.
+    /// lerps), into `out`; `s` is scratch space.
     #[inline(always)]
-    pub fn sample_chunk(&self, fu: &[i32; CHUNK], fv: &[i32; CHUNK], level: u32) -> [f32; CHUNK] {
-        // 32-bit addressing (DATA_LEN < 2^32): four lanes per SSE register
+    pub(crate) fn sample_chunk(
+        &self,
+        fu: &[i32; CHUNK],
+        fv: &[i32; CHUNK],
+        level: u32,
+        out: &mut [f32; CHUNK],
+        s: &mut SampleScratch,
+    ) {
+        // 32-bit addressing (DATA_LEN < 2^32): four lanes per SSE register;
+        // shifts, not multiplies (SSE2 has no 32-bit vector multiply)
         let level = level.min(LOG2_SIZE);
-        let size = (TEXTURE_SIZE >> level) as u32;
-        let mask = size - 1;
+        let log2 = LOG2_SIZE - level;
+        let mask = (1u32 << log2) - 1;
         let base = self.offsets[level as usize] as u32;
         let wrap = DATA_LEN as u32 - 1;
-        let mut ax = [0f32; CHUNK];
-        let mut ay = [0f32; CHUNK];
-        let mut idx = [[0u32; CHUNK]; 4];
         for k in 0..CHUNK {
+            // the arithmetic shift floors negative coordinates too and
+            // masking wraps, so even far-off coordinates index safely
             let x = (fu[k] >> level).wrapping_sub(128);
             let y = (fv[k] >> level).wrapping_sub(128);
-            ax[k] = (x & 255) as f32 * (1.0 / 256.0);
-            ay[k] = (y & 255) as f32 * (1.0 / 256.0);
+            s.ax[k] = (x & 255) as f32 * (1.0 / 256.0);
+            s.ay[k] = (y & 255) as f32 * (1.0 / 256.0);
             let x0 = (x >> 8) as u32 & mask;
             let y0 = (y >> 8) as u32 & mask;
-            let x1 = (x0 + 1) & mask;
-            let y1 = (y0 + 1) & mask;
-            let (row0, row1) = (base + y0 * size, base + y1 * size);
-            idx[0][k] = (row0 + x0) & wrap;
-            idx[1][k] = (row0 + x1) & wrap;
-            idx[2][k] = (row1 + x0) & wrap;
-            idx[3][k] = (row1 + x1) & wrap;
+            // row stride is size + 1
+            s.idx[k] = (base + (y0 << log2) + y0 + x0) & wrap;
         }
+        let stride = (1usize << log2) + 1;
         let d = &*self.data;
-        let mut t = [[0u8; CHUNK]; 4];
-        for (t, idx) in t.iter_mut().zip(&idx) {
-            for (t, &i) in t.iter_mut().zip(idx) {
-                *t = d[i as usize & (DATA_LEN - 1)];
-            }
-        }
-        let mut out = [0f32; CHUNK];
+        // one 16-bit load per texel pair
         for k in 0..CHUNK {
-            let (t00, t10) = (t[0][k] as f32, t[1][k] as f32);
-            let (t01, t11) = (t[2][k] as f32, t[3][k] as f32);
-            let top = t00 + (t10 - t00) * ax[k];
-            let bot = t01 + (t11 - t01) * ax[k];
-            out[k] = top + (bot - top) * ay[k];
+            let p0 = s.idx[k] as usize & (DATA_LEN - 1);
+            let p1 = (p0 + stride) & (DATA_LEN - 1);
+            s.top[k] = u16::from_le_bytes([d[p0], d[p0 + 1]]) as u32;
+            s.bot[k] = u16::from_le_bytes([d[p1], d[p1 + 1]]) as u32;
         }
-        out
+        for (k, out) in out.iter_mut().enumerate() {
+            let (t00, t10) = ((s.top[k] & 255) as f32, (s.top[k] >> 8) as f32);
+            let (t01, t11) = ((s.bot[k] & 255) as f32, (s.bot[k] >> 8) as f32);
+            let top = t00 + (t10 - t00) * s.ax[k];
+            let bot = t01 + (t11 - t01) * s.ax[k];
+            *out = top + (bot - top) * s.ay[k];
+        }
     }
 
     /// The texel `(x, y)` of level 0 (wrapping).
     pub fn texel(&self, x: i64, y: i64) -> u8 {
         let m = TEXTURE_SIZE as i64 - 1;
-        self.data[((y & m) as usize) * TEXTURE_SIZE + (x & m) as usize]
+        self.data[((y & m) as usize) * (TEXTURE_SIZE + 1) + (x & m) as usize]
     }
 
     /// Mean of the texture (its 1x1 mip level).
     pub fn mean(&self) -> f32 {
         self.data[self.offsets[LOG2_SIZE as usize]] as f32
     }
-}
-
-/// `round(x * 256)` as an integer, exact for `|x| < 2^23` texels and
-/// wrapping (never failing) beyond: 8 fractional bits of fixed point,
-/// rounded by the 1.5 * 2^52 trick (the low mantissa bits then hold the
-/// integer in two's complement; cheaper than a saturating cast, and it
-/// vectorises).
-#[inline(always)]
-pub fn fixed8(x: f64) -> i32 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
-    (x * 256.0 + MAGIC).to_bits() as u32 as i32
 }
 
 static BANK: [OnceLock<Texture>; TextureKind::ALL.len() * VARIANTS] =
@@ -596,8 +614,13 @@ mod tests {
         let a = bake(TextureKind::Noise, 3);
         let b = bake(TextureKind::Noise, 3);
         assert_eq!(a.data, b.data);
+        let level0 = |t: &Texture| -> Vec<u8> {
+            (0..TEXTURE_SIZE as i64 * TEXTURE_SIZE as i64)
+                .map(|p| t.texel(p % TEXTURE_SIZE as i64, p / TEXTURE_SIZE as i64))
+                .collect()
+        };
         let std = |t: &Texture| {
-            let l0 = &t.data[..TEXTURE_SIZE * TEXTURE_SIZE];
+            let l0 = &level0(t);
             let m = l0.iter().map(|&v| v as f64).sum::<f64>() / l0.len() as f64;
             (l0.iter().map(|&v| (v as f64 - m).powi(2)).sum::<f64>() / l0.len() as f64).sqrt()
         };
@@ -610,6 +633,11 @@ mod tests {
     #[test]
     fn mip_levels_average_and_sampling_hits_texel_centres() {
         let t = texture(TextureKind::Tiles, 1);
+        let level0 = |t: &Texture| -> Vec<u8> {
+            (0..TEXTURE_SIZE as i64 * TEXTURE_SIZE as i64)
+                .map(|p| t.texel(p % TEXTURE_SIZE as i64, p / TEXTURE_SIZE as i64))
+                .collect()
+        };
         assert_eq!(t.levels(), 10);
         // at a texel centre, bilinear sampling returns the texel itself
         for (x, y) in [(0i64, 0i64), (17, 300), (511, 511)] {
@@ -617,7 +645,7 @@ mod tests {
             assert_eq!(s, t.texel(x, y) as f32);
         }
         // the coarsest level is the mean of level 0 (up to rounding)
-        let l0 = &t.data[..TEXTURE_SIZE * TEXTURE_SIZE];
+        let l0 = &level0(t);
         let mean = l0.iter().map(|&v| v as f64).sum::<f64>() / l0.len() as f64;
         assert!((t.mean() as f64 - mean).abs() < 2.0);
     }
