@@ -464,10 +464,14 @@ fn office(b: &mut Builder, path: &Path) -> f32 {
     }
     .around(&mut b.rng, path);
     use TextureKind::*;
+    // no low-texture walls: a wall fills the whole view whenever the camera
+    // faces it up close (long stretches with nothing to track, unlike the
+    // Vicon room and offices this family stands for); low texture stays on
+    // the ceiling and the furniture (six kinds, so the draws stay as before)
     b.room_shell(
         lo,
         hi,
-        &[Noise, LowTexture, LowTexture, Bricks, Tiles, Concrete],
+        &[Noise, Concrete, Noise, Bricks, Tiles, Concrete],
         &[Tiles, Concrete, Noise, Metal],
         &[LowTexture, Tiles],
         (150.0, 400.0),
