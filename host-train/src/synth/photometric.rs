@@ -163,7 +163,7 @@ impl Photometric {
                     for (((s, d), c), &n) in src.iter().zip(dst.iter_mut()).zip(col).zip(noise) {
                         let x = s * vy * c;
                         let sigma = (read2 + shot * x.max(0.0)).sqrt();
-                        let x = x + n as f32 * (1.0 / NOISE_SCALE) * sigma;
+                        let x = x + n * sigma;
                         *d = round_small(x.clamp(0.0, 255.0)) as u8;
                     }
                 } else {
@@ -180,21 +180,22 @@ impl Photometric {
 const NOISE_OFFSETS: usize = 1 << 16;
 /// Longest run of pixels that reads the table from one offset.
 const NOISE_PIECE: usize = 512;
-/// Table entries per standard deviation (`i8` entries: +-3.97 sigma).
-const NOISE_SCALE: f32 = 32.0;
+/// Table steps per standard deviation: draws are rounded to multiples of
+/// `1 / NOISE_SCALE` and clamped to +-3.97 sigma (the range of an `i8`).
+const NOISE_SCALE: f64 = 32.0;
 
-/// A fixed table of standard normal draws times [`NOISE_SCALE`], rounded
-/// to `i8` (built once per process from a fixed seed): sensor noise reads
-/// it at per-row seeded offsets, far cheaper than a hash per pixel.
-pub(crate) fn noise_table() -> &'static [i8] {
-    static TABLE: std::sync::OnceLock<Vec<i8>> = std::sync::OnceLock::new();
+/// A fixed table of quantised standard normal draws (see [`NOISE_SCALE`];
+/// built once per process from a fixed seed; `f32` so the pixel loop needs
+/// no conversion): sensor noise reads it at per-row seeded offsets, far
+/// cheaper than a hash per pixel.
+pub(crate) fn noise_table() -> &'static [f32] {
+    static TABLE: std::sync::OnceLock<Vec<f32>> = std::sync::OnceLock::new();
     TABLE.get_or_init(|| {
         let mut rng = Rng::derive(0x0015_E000, 0x7AB1E);
         (0..NOISE_OFFSETS + NOISE_PIECE)
             .map(|_| {
-                (rng.normal() * NOISE_SCALE as f64)
-                    .round()
-                    .clamp(-127.0, 127.0) as i8
+                let steps = (rng.normal() * NOISE_SCALE).round().clamp(-127.0, 127.0);
+                (steps / NOISE_SCALE) as f32
             })
             .collect()
     })
