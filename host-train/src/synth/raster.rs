@@ -288,13 +288,27 @@ fn visibility(cq: &ClippedQuad, sh: &Shader, id: u32, tgt: &mut RenderTarget) {
             for (wv, lane) in winv.iter_mut().zip(LANE) {
                 *wv = w0 * lane + wb;
             }
-            // selects, not branches: the loop vectorises
-            for ((ip, idp), &wv) in inv.iter_mut().zip(ids.iter_mut()).zip(&winv) {
-                let nearer = wv > *ip;
-                *ip = if nearer { wv } else { *ip };
-                *idp = if nearer { id } else { *idp };
+            match (
+                <&mut [f32; CHUNK]>::try_from(&mut *inv),
+                <&mut [u32; CHUNK]>::try_from(&mut *ids),
+            ) {
+                // full chunks: a fixed trip count, so the loop vectorises
+                (Ok(inv), Ok(ids)) => depth_test(inv, ids, &winv, id),
+                _ => depth_test(inv, ids, &winv, id),
             }
         }
+    }
+}
+
+/// Keep `id` where `winv` is nearer than `inv`. Bit selects, stored
+/// unconditionally: written as `if nearer { .. }`, LLVM turns the stores
+/// into masked ones, which baseline SSE2 can only do lane by lane.
+#[inline(always)]
+fn depth_test(inv: &mut [f32], ids: &mut [u32], winv: &[f32], id: u32) {
+    for ((ip, idp), &wv) in inv.iter_mut().zip(ids.iter_mut()).zip(winv) {
+        let m = ((wv > *ip) as u32).wrapping_neg();
+        *ip = f32::from_bits((wv.to_bits() & m) | (ip.to_bits() & !m));
+        *idp = (id & m) | (*idp & !m);
     }
 }
 
@@ -413,14 +427,28 @@ fn shade_run(
         sh.texture
             .sample_chunk(&s.fu, &s.fv, level, &mut s.values, &mut s.sample);
         // not ok: behind the camera or NaN (degenerate plane), nothing
-        // seen; bit selects so the loop vectorises
-        let (inf, bg) = (f32::INFINITY.to_bits(), background.to_bits());
-        for (k, (rp, dp)) in rad.iter_mut().zip(depth.iter_mut()).enumerate() {
-            let m = s.ok[k];
-            let v = s.values[k] * sh.gain + sh.bias;
-            *dp = f32::from_bits((s.z[k].to_bits() & m) | (inf & !m));
-            *rp = f32::from_bits((v.to_bits() & m) | (bg & !m));
+        // seen
+        match (
+            <&mut [f32; CHUNK]>::try_from(&mut *rad),
+            <&mut [f32; CHUNK]>::try_from(&mut *depth),
+        ) {
+            // full chunks: a fixed trip count, so the loop vectorises
+            (Ok(rad), Ok(depth)) => write_chunk(s, sh, background, rad, depth),
+            _ => write_chunk(s, sh, background, rad, depth),
         }
+    }
+}
+
+/// Radiance (texture value times gain plus bias) and depth of a chunk,
+/// background and infinity where the pixel sees nothing; bit selects.
+#[inline(always)]
+fn write_chunk(s: &Scratch, sh: &Shader, background: f32, rad: &mut [f32], depth: &mut [f32]) {
+    let (inf, bg) = (f32::INFINITY.to_bits(), background.to_bits());
+    for (k, (rp, dp)) in rad.iter_mut().zip(depth.iter_mut()).enumerate() {
+        let m = s.ok[k];
+        let v = s.values[k] * sh.gain + sh.bias;
+        *dp = f32::from_bits((s.z[k].to_bits() & m) | (inf & !m));
+        *rp = f32::from_bits((v.to_bits() & m) | (bg & !m));
     }
 }
 
