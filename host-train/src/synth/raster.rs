@@ -330,7 +330,7 @@ fn shade(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
         // runs of pixels that see the same surface share its row terms
         while a < w {
             let id = ids[a];
-            let b = ids[a..].iter().position(|&x| x != id).map_or(w, |n| a + n);
+            let b = a + run_length(&ids[a..], id);
             let (rad, depth) = (&mut rad[a..b], &mut depth[a..b]);
             match shaders.get(id as usize) {
                 Some(sh) => shade_run(sh, jf, a, background, rad, depth, &mut scratch),
@@ -366,6 +366,23 @@ impl Default for Scratch {
             sample: SampleScratch::default(),
         }
     }
+}
+
+/// How many leading entries of `ids` equal `id`: 16 at a time with an OR
+/// reduction (vectorises; runs are mostly long), then entry by entry.
+#[inline(always)]
+fn run_length(ids: &[u32], id: u32) -> usize {
+    let mut n = 0;
+    for block in ids.chunks_exact(16) {
+        if block.iter().fold(0, |acc, &x| acc | (x ^ id)) != 0 {
+            break;
+        }
+        n += 16;
+    }
+    n + ids[n..]
+        .iter()
+        .position(|&x| x != id)
+        .unwrap_or(ids.len() - n)
 }
 
 /// Shade the run of pixels `a..a + rad.len()` of row `jf` that all see
