@@ -1,31 +1,27 @@
 //! The shipped int8 blob is reproducible: deriving it again from the
 //! shipped f32 blob, exactly as `models/ship.sh` does (`rlvo export --blob
-//! models/agent_vo_kitti_f32.postcard --config models/agent_vo_kitti.toml
-//! --quant int8`), gives the same bytes. Needs `../shared/data` (the
-//! config's KITTI 07 slice calibrates int8); skips with a message without it.
+//! models/agent_vo_f32.postcard --config models/agent_vo.toml
+//! --quant int8`), gives the same bytes. Needs no data: the config's
+//! synthetic training-range sequences calibrate int8.
 
 use std::path::Path;
 
 #[test]
 fn reexport_int8_is_byte_identical() {
-    let config = Path::new("models/agent_vo_kitti.toml");
-    if !Path::new("../shared/data/kitti/sequences/07").exists() {
-        eprintln!("skipping: ../shared/data not found (KITTI 07 calibrates the int8 export)");
-        return;
-    }
+    let config = Path::new("models/agent_vo.toml");
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("reexport_int8.postcard");
     let report = host_train::rl::export::export_int8_from_blob(
-        Path::new("models/agent_vo_kitti_f32.postcard"),
+        Path::new("models/agent_vo_f32.postcard"),
         config,
         &out,
     )
     .unwrap();
     println!("{report}");
-    let shipped = std::fs::read("models/agent_vo_kitti_int8.postcard").unwrap();
+    let shipped = std::fs::read("models/agent_vo_int8.postcard").unwrap();
     let again = std::fs::read(&out).unwrap();
     assert!(
         again == shipped,
-        "re-exported int8 blob differs from models/agent_vo_kitti_int8.postcard \
+        "re-exported int8 blob differs from models/agent_vo_int8.postcard \
          ({} vs {} bytes): re-run `bash models/ship.sh --int8`",
         again.len(),
         shipped.len()

@@ -8,7 +8,7 @@
 #   bash firmware-sim/m7/run.sh --ci               the CI check: a short replay (the
 #       synthetic wall replay, 24 frames at 320x240, which the VO initialises on and
 #       tracks, so the agent decides) and the shipped int8 blob
-#       (models/agent_vo_kitti_int8.postcard) run on the host loop (`rlvo firmware`)
+#       (models/agent_vo_int8.postcard) run on the host loop (`rlvo firmware`)
 #       and on QEMU; the two telemetry streams must be byte-identical.
 #
 # The image runs int8 blobs; RLVO_M7_F32=1 builds the folded-f32 image instead
@@ -74,9 +74,9 @@ mkdir -p "$CI_DIR"
 # (KITTI 07 squeezed to 320x240 does not initialise within 30 frames with the
 # default VO config, so it would not exercise tracking or the agent)
 INPUT=(--synthetic 24)
-POLICY=(--blob models/agent_vo_kitti_int8.postcard)
+POLICY=(--blob models/agent_vo_int8.postcard)
 if [ "${RLVO_M7_F32:-0}" = 1 ]; then
-    POLICY=(--blob models/agent_vo_kitti_f32.postcard)
+    POLICY=(--blob models/agent_vo_f32.postcard)
 fi
 "${RLVO[@]}" firmware "${INPUT[@]}" "${POLICY[@]}" --save-inputs "$CI_DIR" \
     --telemetry "$CI_DIR/host.telemetry" | tail -4

@@ -7,7 +7,7 @@ use host_train::agent_policy::{
 use host_train::cli::demo::{demo_sequence, DemoWorld};
 use host_train::runner::{run_vo, DecisionPolicy, RenderedFrames};
 
-const SHIPPED_F32: &str = "../models/agent_vo_kitti_f32.postcard";
+const SHIPPED_F32: &str = "../models/agent_vo_f32.postcard";
 
 fn shipped() -> Vec<u8> {
     std::fs::read(SHIPPED_F32).expect("the shipped f32 blob is in the repository")

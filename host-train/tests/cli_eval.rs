@@ -157,7 +157,7 @@ fn demo_runs_the_vo_on_the_built_in_scene() {
     };
     assert!(row("heuristic-svo").ends_with("| - |"), "{stdout}");
     for kind in ["f32", "int8"] {
-        let r = row(&format!("agent agent_vo_kitti_{kind} ({kind})"));
+        let r = row(&format!("agent agent_vo_{kind} ({kind})"));
         let us: f64 = r
             .trim_end_matches(" |")
             .rsplit("| ")
@@ -172,8 +172,8 @@ fn demo_runs_the_vo_on_the_built_in_scene() {
     assert!(json["ate"]["rmse"].as_f64().unwrap() < 0.2);
     for stem in [
         "estimate",
-        "estimate_agent_vo_kitti_f32",
-        "estimate_agent_vo_kitti_int8",
+        "estimate_agent_vo_f32",
+        "estimate_agent_vo_int8",
     ] {
         let stats = std::fs::read_to_string(dir.join(format!("{stem}.stats.csv"))).unwrap();
         assert_eq!(stats.lines().count(), 31, "{stem}");
@@ -205,7 +205,7 @@ fn run_suite_tables_every_sequence_for_each_policy() {
         "--data",
         data.to_str().unwrap(),
         "--policy",
-        "heuristic-svo,never,../models/agent_vo_kitti_int8.postcard",
+        "heuristic-svo,never,../models/agent_vo_int8.postcard",
         "--max-frames",
         "30",
         "--out",
@@ -218,7 +218,7 @@ fn run_suite_tables_every_sequence_for_each_policy() {
     let policies = json["policies"].as_array().unwrap();
     assert_eq!(policies.len(), 3);
     // an agent blob is a policy too, labelled by its file stem
-    assert_eq!(policies[2]["policy"], "agent_vo_kitti_int8");
+    assert_eq!(policies[2]["policy"], "agent_vo_int8");
     for p in policies {
         let seqs = p["sequences"].as_array().unwrap();
         assert_eq!(seqs.len(), 2);

@@ -135,10 +135,10 @@ pub fn run_qemu(elf: &Path, args: &[&Path], limit: Duration) -> QemuRun {
     }
 }
 
-/// A shipped agent blob: `models/agent_vo_kitti_{kind}.postcard`, `kind`
+/// A shipped agent blob: `models/agent_vo_{kind}.postcard`, `kind`
 /// "f32" or "int8".
 pub fn shipped_blob(kind: &str) -> Vec<u8> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join(format!("models/agent_vo_kitti_{kind}.postcard"));
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("models/agent_vo_{kind}.postcard"));
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }

@@ -3,7 +3,7 @@
 //! Command line (QEMU `-append`): `REPLAY BLOB [TELEMETRY_OUT]`. The agent
 //! blob is read once into a static buffer (standing in for flash) and
 //! decoded into the static model: int8 by default (the shipped
-//! `models/agent_vo_kitti_int8.postcard`), folded f32 with the cargo feature
+//! `models/agent_vo_int8.postcard`), folded f32 with the cargo feature
 //! `f32`; a blob of the other kind is refused with
 //! `Blob(WrongQuantisation)`; the replay is streamed frame by frame over
 //! semihosting into one static frame buffer, as from a camera driver. The

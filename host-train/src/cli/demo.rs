@@ -86,12 +86,12 @@ pub fn demo_sequence(world: DemoWorld, frames: usize) -> Result<SynthSequence> {
 /// The shipped agent blobs (`models/`), built in so the demo needs no file.
 pub const SHIPPED_AGENTS: [(&str, &[u8]); 2] = [
     (
-        "agent_vo_kitti_f32",
-        include_bytes!("../../../models/agent_vo_kitti_f32.postcard"),
+        "agent_vo_f32",
+        include_bytes!("../../../models/agent_vo_f32.postcard"),
     ),
     (
-        "agent_vo_kitti_int8",
-        include_bytes!("../../../models/agent_vo_kitti_int8.postcard"),
+        "agent_vo_int8",
+        include_bytes!("../../../models/agent_vo_int8.postcard"),
     ),
 ];
 

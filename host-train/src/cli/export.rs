@@ -26,7 +26,7 @@ pub struct ExportArgs {
     pub blob: Option<PathBuf>,
     /// VO training config whose training frames calibrate a `--blob` (the
     /// checkpoint's own config is used with `--checkpoint`).
-    #[arg(long, default_value = "models/agent_vo_kitti.toml")]
+    #[arg(long, default_value = "models/agent_vo.toml")]
     pub config: PathBuf,
     /// Weight storage.
     #[arg(long, value_enum, default_value = "f32")]

@@ -21,7 +21,7 @@ pub struct FirmwareArgs {
     #[arg(long, value_name = "N")]
     pub synthetic: Option<u32>,
     /// Agent weight blob (f32 or int8, from its header; e.g.
-    /// `models/agent_vo_kitti_int8.postcard`).
+    /// `models/agent_vo_int8.postcard`).
     #[arg(long, conflicts_with = "random_policy")]
     pub blob: Option<PathBuf>,
     /// Use an untrained, randomly initialised policy with this seed instead.

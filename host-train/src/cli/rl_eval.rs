@@ -25,6 +25,10 @@ pub struct RlEvalArgs {
     /// Checkpoint of the agent (default: the run directory's).
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
+    /// Evaluate only the agent (e.g. to pick a checkpoint of a run by its
+    /// validation score), not the baselines.
+    #[arg(long)]
+    pub agent_only: bool,
 }
 
 fn line(name: &str, s: &EvalSummary) {
@@ -72,6 +76,10 @@ pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
     let agent = evaluate_episodes(&episodes, env, vo, &mut |o| {
         trainer.act_greedy(std::slice::from_ref(o)).first().copied()
     });
+    if args.agent_only {
+        line("agent", &agent);
+        return Ok(());
+    }
     let mut rng = Rng::new(7);
     let random = evaluate_episodes(&episodes, env, vo, &mut |_| {
         Some(Action {

@@ -39,7 +39,7 @@ pub struct RunArgs {
     pub jobs: Option<usize>,
     /// Decision policy: heuristic-svo, heuristic-dso, always, never, or the
     /// path of an agent blob (f32 or int8, e.g.
-    /// `models/agent_vo_kitti_int8.postcard`); with `--suite`, a
+    /// `models/agent_vo_int8.postcard`); with `--suite`, a
     /// comma-separated list compares them.
     #[arg(long, default_value = "heuristic-svo")]
     pub policy: String,
