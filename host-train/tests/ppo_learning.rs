@@ -120,6 +120,25 @@ fn imitation_warm_up_clones_the_expert() {
     );
 }
 
+#[test]
+fn imitation_without_an_expert_falls_back_to_ppo() {
+    // The keypoint task has no expert: a configured warm-up must not train
+    // the policy on its own samples.
+    let config = PpoConfig {
+        n_steps: 16,
+        minibatch_size: 64,
+        epochs: 1,
+        iterations: 2,
+        imitation_iterations: 2,
+        ..PpoConfig::default()
+    };
+    let envs: Vec<KeypointTask> = (0..4).map(|i| KeypointTask::new(900 + i)).collect();
+    let mut trainer = Trainer::new(config, envs, Device::flex().autodiff());
+    let s = trainer.iterate();
+    assert!(!s.imitation);
+    assert!(s.approx_kl.is_finite());
+}
+
 /// The ISSUE's benchmark: mean training return >= 475 (last 20 episodes)
 /// within 200k environment steps. Run with
 /// `cargo test --release -p host-train --test ppo_learning -- --ignored --nocapture`.

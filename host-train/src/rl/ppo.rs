@@ -114,7 +114,8 @@ pub struct IterationStats {
     pub mean_reward: f32,
     /// Fraction of valid (agent-decided) steps.
     pub valid_fraction: f32,
-    /// Fraction of valid steps where the agent asked for a keyframe.
+    /// Fraction of valid steps where the agent (the expert, during
+    /// imitation) asked for a keyframe.
     pub keyframe_rate: f32,
     /// Fraction of steps where the env inserted a keyframe (any reason).
     pub keyframe_inserted_rate: f32,
@@ -203,6 +204,8 @@ pub struct Trainer<E: Env> {
     episode_return: Vec<f32>,
     episode_length: Vec<usize>,
     uses_grid: bool,
+    /// The last rollout's actions came from the envs' expert (imitation).
+    expert_rollout: bool,
     iteration: usize,
     env_steps: u64,
 }
@@ -219,6 +222,7 @@ impl<E: Env> Trainer<E> {
             norm: RunningNorm::default(),
             rng: Rng::new(config.seed ^ 0x5EED),
             uses_grid: envs.first().is_none_or(|e| e.uses_grid_head()),
+            expert_rollout: false,
             observations: Vec::new(),
             episode_return: vec![0.0; envs.len()],
             episode_length: vec![0; envs.len()],
@@ -394,6 +398,7 @@ impl<E: Env> Trainer<E> {
         let mut grid_hist = [0u32; GRID_ACTIONS];
         let mut finished: Vec<(f32, usize)> = Vec::new();
         let mut failures = 0usize;
+        let mut all_expert = true;
         for _ in 0..self.config.n_steps {
             if self.config.normalize_observations {
                 let valid: Vec<[f32; MAP_STATS]> = self
@@ -416,18 +421,23 @@ impl<E: Env> Trainer<E> {
                 .par_iter_mut()
                 .zip(sampled.actions.par_iter())
                 .map(|(env, a)| {
-                    let (step, action) = match expert.then(|| env.step_expert()).flatten() {
-                        Some(taken) => taken,
-                        None => (env.step(*a), *a),
-                    };
+                    let (step, action, by_expert) =
+                        match expert.then(|| env.step_expert()).flatten() {
+                            Some((step, action)) => (step, action, true),
+                            None => (env.step(*a), *a, false),
+                        };
                     let next = step.done.then(|| env.reset());
-                    (step, action, next)
+                    (step, action, next, by_expert)
                 })
                 .collect();
+            // An env without an expert has nothing to imitate: its rollout
+            // then trains with PPO (cross-entropy to the policy's own samples
+            // would only collapse its entropy).
+            all_expert &= results.iter().all(|r| r.3);
             t_env += t0.elapsed().as_secs_f64();
 
             let mut entries = Vec::with_capacity(n);
-            for (i, ((step, action, next), obs)) in results.into_iter().zip(normed).enumerate() {
+            for (i, ((step, action, next, _), obs)) in results.into_iter().zip(normed).enumerate() {
                 if obs.valid {
                     valid_count += 1;
                     kf_requests += action.keyframe;
@@ -468,6 +478,7 @@ impl<E: Env> Trainer<E> {
         let last = self.sample(&inference, &normed, &device);
         t_net += t0.elapsed().as_secs_f64();
         buffer.compute_advantages(&last.values, self.config.gamma, self.config.gae_lambda);
+        self.expert_rollout = all_expert && self.imitating();
 
         let total = (self.config.n_steps * n).max(1);
         self.env_steps += (self.config.n_steps * n) as u64;
@@ -504,7 +515,7 @@ impl<E: Env> Trainer<E> {
         let mb = self.config.minibatch_size.max(1);
         let clip = self.config.clip_range;
         let grid_w = if self.uses_grid { 1.0f32 } else { 0.0 };
-        let imitation = self.imitating();
+        let imitation = self.imitating() && self.expert_rollout;
         stats.imitation = imitation;
         let (mut n_mb, mut ent_sum, mut kl_sum, mut clip_sum, mut vl_sum, mut pl_sum, mut gn_sum) =
             (0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
