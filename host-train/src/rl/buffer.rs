@@ -32,6 +32,7 @@ pub struct RolloutBuffer {
     entries: Vec<Entry>,
     advantages: Vec<f32>,
     returns: Vec<f32>,
+    expert: bool,
 }
 
 impl RolloutBuffer {
@@ -41,6 +42,17 @@ impl RolloutBuffer {
             n_envs,
             ..RolloutBuffer::default()
         }
+    }
+
+    /// Mark every action of this rollout as taken by the envs' expert (an
+    /// imitation rollout: the update clones them instead of PPO).
+    pub fn set_expert(&mut self, expert: bool) {
+        self.expert = expert;
+    }
+
+    /// Whether the envs' expert took every action of this rollout.
+    pub fn is_expert(&self) -> bool {
+        self.expert
     }
 
     /// Append one step of every env (`step.len() == n_envs`, env order).

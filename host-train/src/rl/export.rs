@@ -169,35 +169,20 @@ pub fn calibration_observations(
         )));
     }
     let vo = config.vo.vo_config().map_err(Error::Export)?;
-    let record = |sources: &[&dyn FrameSource], policy: &mut AgentPolicy| {
-        let mut obs = Vec::new();
-        for frames in sources {
-            obs.extend(record_observations(
-                *frames,
-                0..frames.len(),
-                vo,
-                policy,
-                true,
-            )?);
-        }
-        Ok::<_, Error>(obs)
-    };
     let (calibration, held_out) = if let Some(synth) = &config.vo.synth {
         let episodes = SynthEpisodes::new(synth)?;
         let train = episodes.calibration(CALIBRATION_SEQUENCES)?;
         let validation = episodes.validation()?;
-        let train: Vec<&dyn FrameSource> = train.iter().map(|s| s as &dyn FrameSource).collect();
-        let validation: Vec<&dyn FrameSource> = validation
-            .iter()
-            .map(|s| &**s as &dyn FrameSource)
-            .collect();
-        (record(&train, policy)?, record(&validation, policy)?)
+        (
+            record_all(train.iter().map(|s| &**s), vo, policy)?,
+            record_all(validation.iter().map(|s| &**s), vo, policy)?,
+        )
     } else {
         let (train, validation) = super::session::load_vo_pools(config)?;
-        let train: Vec<&dyn FrameSource> = train.iter().map(|f| f as &dyn FrameSource).collect();
-        let validation: Vec<&dyn FrameSource> =
-            validation.iter().map(|f| f as &dyn FrameSource).collect();
-        (record(&train, policy)?, record(&validation, policy)?)
+        (
+            record_all(train.iter(), vo, policy)?,
+            record_all(validation.iter(), vo, policy)?,
+        )
     };
     if calibration.is_empty() {
         return Err(Error::Export(
@@ -205,6 +190,25 @@ pub fn calibration_observations(
         ));
     }
     Ok((calibration, held_out))
+}
+
+/// The agent observations of whole VO runs over each of `sources`.
+fn record_all<'a, S: FrameSource + 'a>(
+    sources: impl Iterator<Item = &'a S>,
+    vo: vo_core::Config,
+    policy: &mut AgentPolicy,
+) -> Result<Vec<Observation>> {
+    let mut obs = Vec::new();
+    for frames in sources {
+        obs.extend(record_observations(
+            frames,
+            0..frames.len(),
+            vo,
+            policy,
+            true,
+        )?);
+    }
+    Ok(obs)
 }
 
 /// Synthetic training-range sequences an int8 export of a `[vo.synth]`

@@ -204,8 +204,6 @@ pub struct Trainer<E: Env> {
     episode_return: Vec<f32>,
     episode_length: Vec<usize>,
     uses_grid: bool,
-    /// The last rollout's actions came from the envs' expert (imitation).
-    expert_rollout: bool,
     iteration: usize,
     env_steps: u64,
 }
@@ -222,7 +220,6 @@ impl<E: Env> Trainer<E> {
             norm: RunningNorm::default(),
             rng: Rng::new(config.seed ^ 0x5EED),
             uses_grid: envs.first().is_none_or(|e| e.uses_grid_head()),
-            expert_rollout: false,
             observations: Vec::new(),
             episode_return: vec![0.0; envs.len()],
             episode_length: vec![0; envs.len()],
@@ -478,7 +475,7 @@ impl<E: Env> Trainer<E> {
         let last = self.sample(&inference, &normed, &device);
         t_net += t0.elapsed().as_secs_f64();
         buffer.compute_advantages(&last.values, self.config.gamma, self.config.gae_lambda);
-        self.expert_rollout = all_expert && self.imitating();
+        buffer.set_expert(all_expert && self.imitating());
 
         let total = (self.config.n_steps * n).max(1);
         self.env_steps += (self.config.n_steps * n) as u64;
@@ -515,7 +512,7 @@ impl<E: Env> Trainer<E> {
         let mb = self.config.minibatch_size.max(1);
         let clip = self.config.clip_range;
         let grid_w = if self.uses_grid { 1.0f32 } else { 0.0 };
-        let imitation = self.imitating() && self.expert_rollout;
+        let imitation = buffer.is_expert();
         stats.imitation = imitation;
         let (mut n_mb, mut ent_sum, mut kl_sum, mut clip_sum, mut vl_sum, mut pl_sum, mut gn_sum) =
             (0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);

@@ -99,6 +99,9 @@ impl SynthEpisodes {
         if !(config.scale.is_finite() && config.scale > 0.0 && config.scale <= 2.0) {
             return bad(format!("scale {} must be in (0, 2]", config.scale));
         }
+        if config.fps.iter().any(|f| !(f.is_finite() && *f > 0.0)) {
+            return bad(format!("fps {:?}: every rate must be positive", config.fps));
+        }
         let camera = tartanair_camera().scaled(config.scale);
         // every env draws worlds that use any texture: bake them up front
         crate::synth::texture::bake_all();
@@ -121,36 +124,45 @@ impl SynthEpisodes {
         let world = self.worlds[rng.below(self.worlds.len())];
         let mut spec =
             SynthSpec::training(world, seed, self.config.frames)?.with_camera(self.camera);
-        if self.config.fps.len() > 1 {
-            spec.fps = self.config.fps[rng.below(self.config.fps.len())];
-        } else if let Some(&fps) = self.config.fps.first() {
-            spec.fps = fps;
+        // one rate draws nothing, so a single-rate config keeps the
+        // episode stream it had before rates could be drawn
+        match self.config.fps.as_slice() {
+            [] => {}
+            [fps] => spec.fps = *fps,
+            rates => spec.fps = rates[rng.below(rates.len())],
         }
         SynthSequence::new(spec)
     }
 
     /// `n` fixed sequences of the training range (worlds in turn, the first
-    /// seeds of the range): what an int8 export calibrates on.
-    pub fn calibration(&self, n: usize) -> Result<Vec<SynthSequence>> {
-        (0..n)
-            .map(|k| {
-                let world = self.worlds[k % self.worlds.len()];
-                let seed = self.config.train_seeds[0] + k as u64;
-                let spec =
-                    SynthSpec::training(world, seed, self.config.frames)?.with_camera(self.camera);
-                SynthSequence::new(spec)
-            })
-            .collect()
+    /// seeds of the range, 20 Hz): what an int8 export calibrates on.
+    pub fn calibration(&self, n: usize) -> Result<Vec<Arc<SynthSequence>>> {
+        let [first, _] = self.config.train_seeds;
+        self.in_turn(n, first, self.config.frames, SynthSpec::training)
     }
 
     /// The held-out validation sequences (worlds in turn).
     pub fn validation(&self) -> Result<Vec<Arc<SynthSequence>>> {
-        (0..self.config.validation_sequences)
+        self.in_turn(
+            self.config.validation_sequences,
+            self.config.validation_seed,
+            self.config.validation_frames,
+            SynthSpec::validation,
+        )
+    }
+
+    /// `n` sequences of `frames` frames, worlds in turn, seeds from `first`.
+    fn in_turn(
+        &self,
+        n: usize,
+        first: u64,
+        frames: usize,
+        spec: fn(WorldFamily, u64, usize) -> Result<SynthSpec>,
+    ) -> Result<Vec<Arc<SynthSequence>>> {
+        (0..n)
             .map(|k| {
                 let world = self.worlds[k % self.worlds.len()];
-                let seed = self.config.validation_seed + k as u64;
-                let spec = SynthSpec::validation(world, seed, self.config.validation_frames)?
-                    .with_camera(self.camera);
+                let spec = spec(world, first + k as u64, frames)?.with_camera(self.camera);
                 SynthSequence::new(spec).map(Arc::new)
             })
             .collect()
@@ -184,6 +196,11 @@ mod tests {
             .all(|s| s.spec().seed >= TRAIN_SEED_END && s.len() == 4));
         let bad = SynthEnvConfig {
             train_seeds: [0, TRAIN_SEED_END + 1],
+            ..config.clone()
+        };
+        assert!(SynthEpisodes::new(&bad).is_err());
+        let bad = SynthEnvConfig {
+            fps: vec![20.0, 0.0],
             ..config.clone()
         };
         assert!(SynthEpisodes::new(&bad).is_err());

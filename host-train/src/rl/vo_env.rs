@@ -199,8 +199,6 @@ pub struct VoEnv {
     valid: bool,
     /// Fixed episode instead of random ones (evaluation).
     fixed: Option<Episode>,
-    /// Grid cell size of the last processed frame.
-    last_grid_px: u16,
 }
 
 impl VoEnv {
@@ -235,7 +233,6 @@ impl VoEnv {
             e_tran: None,
             valid: false,
             fixed: None,
-            last_grid_px: vo_config.grid_cell_px,
         }
     }
 
@@ -413,9 +410,10 @@ impl Env for VoEnv {
         // What the heuristic did at this frame: its keyframe decision (at a
         // valid step the VO tracks, so an inserted keyframe is its choice)
         // and the cell size it detected with.
+        let cell = self.vo.as_ref().map(|vo| vo.report().grid_cell_px);
         let grid = GRID_CELL_SIZES
             .iter()
-            .position(|&c| c == self.last_grid_px)
+            .position(|&c| Some(c) == cell)
             .unwrap_or(0);
         let action = Action {
             keyframe: usize::from(step.info.keyframe_inserted),
@@ -453,7 +451,6 @@ impl VoEnv {
             };
         };
         self.e_tran = None;
-        self.last_grid_px = report.grid_cell_px;
         let gt = self.gt_pose(self.t);
         if let (Stage::Tracking, Some(gt)) = (report.stage, gt) {
             self.e_tran = self.window.push(report.pose.translation, gt.translation);

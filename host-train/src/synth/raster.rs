@@ -345,6 +345,7 @@ fn shade(shaders: &[Shader], background: f32, tgt: &mut RenderTarget) {
 }
 
 /// Per-chunk arrays of [`shade_run`], initialised once per frame.
+#[derive(Default)]
 struct Scratch {
     fu: [i32; CHUNK],
     fv: [i32; CHUNK],
@@ -353,19 +354,6 @@ struct Scratch {
     ok: [u32; CHUNK],
     values: [f32; CHUNK],
     sample: SampleScratch,
-}
-
-impl Default for Scratch {
-    fn default() -> Self {
-        Self {
-            fu: [0; CHUNK],
-            fv: [0; CHUNK],
-            z: [0.0; CHUNK],
-            ok: [0; CHUNK],
-            values: [0.0; CHUNK],
-            sample: SampleScratch::default(),
-        }
-    }
 }
 
 /// How many leading entries of `ids` equal `id`: 16 at a time with an OR

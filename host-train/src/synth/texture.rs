@@ -78,25 +78,13 @@ pub struct Texture {
 
 /// Per-chunk arrays of [`Texture::sample_chunk`], kept across calls so
 /// that no call initialises them.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub(crate) struct SampleScratch {
     ax: [f32; CHUNK],
     ay: [f32; CHUNK],
     idx: [u32; CHUNK],
     top: [u32; CHUNK],
     bot: [u32; CHUNK],
-}
-
-impl Default for SampleScratch {
-    fn default() -> Self {
-        Self {
-            ax: [0.0; CHUNK],
-            ay: [0.0; CHUNK],
-            idx: [0; CHUNK],
-            top: [0; CHUNK],
-            bot: [0; CHUNK],
-        }
-    }
 }
 
 /// `1.5 * 2^23`: adding it to an `f32` of magnitude below `2^22` leaves
