@@ -1,6 +1,7 @@
 //! `rlvo rl-bench`: PPO iteration throughput of a VO `train.toml` (dataset
 //! or synthetic source) in env-steps/s, with its time breakdown: VO,
-//! frame rendering / fetching, the batched network forward, the update.
+//! frame rendering / fetching, the actor forward in the env workers, the
+//! batched network forward over the rollout, the update.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -84,8 +85,13 @@ pub fn run(args: RlBenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         per_step_ms(render),
         per_step_ms(env_wall)
     );
+    let actor = f64::from(stats.time_actor_cpu_s);
     println!(
-        "  network forward (batched over envs) {:.3} ms wall per env-step ({net:.2} s); other rollout work {:.3} ms",
+        "  actor forward (folded f32, in the env workers) {:.3} ms thread time per env-step",
+        per_step_ms(actor)
+    );
+    println!(
+        "  batched burn forward (old log-probs, values) {:.3} ms wall per env-step ({net:.2} s); other rollout work {:.3} ms",
         per_step_ms(net),
         per_step_ms((rollout - env_wall - net).max(0.0))
     );

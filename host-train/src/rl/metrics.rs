@@ -41,6 +41,7 @@ pub const CSV_COLUMNS: &[&str] = &[
     "time_vo_cpu_s",
     "time_render_cpu_s",
     "time_network_s",
+    "time_actor_cpu_s",
     "time_update_s",
     "validation_ate",
 ];
@@ -82,6 +83,7 @@ pub fn csv_row(s: &IterationStats) -> String {
         s.time_vo_cpu_s.to_string(),
         s.time_render_cpu_s.to_string(),
         s.time_network_s.to_string(),
+        s.time_actor_cpu_s.to_string(),
         s.time_update_s.to_string(),
         opt(s.validation_ate),
     ]
