@@ -464,8 +464,16 @@ impl<E: Env> Trainer<E> {
             let l = l.into_data().try_to_vec::<f32>().unwrap_or_default();
             let v = v.into_data().try_to_vec::<f32>().unwrap_or_default();
             // a failed read-back must not shift later rows
-            logits.extend(l.into_iter().chain(std::iter::repeat(0.0)).take(chunk.len() * LOGITS));
-            values.extend(v.into_iter().chain(std::iter::repeat(0.0)).take(chunk.len()));
+            logits.extend(
+                l.into_iter()
+                    .chain(std::iter::repeat(0.0))
+                    .take(chunk.len() * LOGITS),
+            );
+            values.extend(
+                v.into_iter()
+                    .chain(std::iter::repeat(0.0))
+                    .take(chunk.len()),
+            );
         }
         (logits, values)
     }
@@ -602,9 +610,15 @@ impl<E: Env> Trainer<E> {
             };
             e.value = value;
             let (kf, grid) = row.split_at(KEYFRAME_ACTIONS.min(row.len()));
-            let mut lp = log_softmax_slice(kf).get(e.action.keyframe).copied().unwrap_or(0.0);
+            let mut lp = log_softmax_slice(kf)
+                .get(e.action.keyframe)
+                .copied()
+                .unwrap_or(0.0);
             if self.uses_grid {
-                lp += log_softmax_slice(grid).get(e.action.grid).copied().unwrap_or(0.0);
+                lp += log_softmax_slice(grid)
+                    .get(e.action.grid)
+                    .copied()
+                    .unwrap_or(0.0);
             }
             e.log_prob = lp;
         }
