@@ -191,3 +191,59 @@ fn evaluation_baseline_is_the_heuristic_not_never() {
     assert!(never.keyframes_per_100 < heuristic.keyframes_per_100);
     assert!(heuristic.keyframes_per_100 < always.keyframes_per_100);
 }
+
+/// `privileged_horizon`: the privileged ground-truth motion reaches
+/// `h` frames ahead (clamped at the episode end), at every tracked step.
+#[test]
+fn privileged_motion_looks_the_configured_horizon_ahead() {
+    use host_train::rl::synth_source::{SynthEnvConfig, SynthEpisodes};
+    use host_train::rl::vo_env::Episode;
+    let config = SynthEnvConfig {
+        worlds: vec!["office".into()],
+        frames: 10,
+        scale: 1.0,
+        validation_sequences: 1,
+        validation_frames: 40,
+        validation_seed: 1_000_003,
+        ..SynthEnvConfig::default()
+    };
+    let seq = SynthEpisodes::new(&config).unwrap().validation().unwrap()[0].clone();
+    let poses = seq.poses().to_vec();
+    let n = poses.len();
+    for horizon in [1usize, 4] {
+        let env_config = VoEnvConfig {
+            privileged_horizon: horizon,
+            ..VoEnvConfig::default()
+        };
+        let mut env = VoEnv::replaying(
+            Episode::Rendered(seq.clone()),
+            env_config,
+            vo_core::Config::default(),
+        );
+        env.reset();
+        let mut checked = 0;
+        for _ in 0..n {
+            let s = env.step_with(None);
+            if let Some((t, _, _)) = env.current() {
+                let ahead = (t + horizon).min(n - 1);
+                let rel = poses[t].inverse() * poses[ahead];
+                let p = s.observation.privileged;
+                for k in 0..3 {
+                    assert!(
+                        (f64::from(p[1 + k]) - rel.translation[k]).abs() < 1e-5,
+                        "horizon {horizon}, frame {t}: {p:?} vs {:?}",
+                        rel.translation
+                    );
+                }
+                checked += 1;
+            }
+            if s.done {
+                break;
+            }
+        }
+        assert!(
+            checked >= 10,
+            "horizon {horizon}: only {checked} tracked steps"
+        );
+    }
+}

@@ -122,6 +122,11 @@ pub struct VoEnvConfig {
     pub clip_frames: usize,
     /// Reward weights.
     pub reward: RewardConfig,
+    /// Frames ahead the privileged ground-truth motion looks (1: to the
+    /// next frame, the reference; more: the motion over the next `h`
+    /// frames, so the critic sees a fast stretch coming before it starts,
+    /// clamped at the episode end).
+    pub privileged_horizon: usize,
 }
 
 impl Default for VoEnvConfig {
@@ -129,6 +134,7 @@ impl Default for VoEnvConfig {
         VoEnvConfig {
             clip_frames: 100,
             reward: RewardConfig::default(),
+            privileged_horizon: 1,
         }
     }
 }
@@ -282,11 +288,17 @@ impl VoEnv {
         (vo.stage() == Stage::Tracking).then(|| (self.t, vo.report().pose, gt))
     }
 
-    fn privileged(&self) -> [f32; 7] {
+    /// Privileged critic inputs at the current frame: e_tran, then the
+    /// ground-truth translation and rotation vector from this frame to the
+    /// one `privileged_horizon` frames ahead (the last of the episode when
+    /// that is nearer; zeros at the last frame).
+    pub fn privileged(&self) -> [f32; 7] {
         let mut p = [0.0f32; 7];
         p[0] = self.e_tran.unwrap_or(0.0) as f32;
-        if self.t + 1 < self.end {
-            if let (Some(a), Some(b)) = (self.gt_pose(self.t), self.gt_pose(self.t + 1)) {
+        let ahead =
+            (self.t + self.config.privileged_horizon.max(1)).min(self.end.saturating_sub(1));
+        if ahead > self.t {
+            if let (Some(a), Some(b)) = (self.gt_pose(self.t), self.gt_pose(ahead)) {
                 let rel = a.inverse() * b;
                 let r = rel.rotation.log();
                 for k in 0..3 {
