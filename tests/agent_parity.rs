@@ -27,8 +27,8 @@ struct Logged {
 }
 
 impl DecisionPolicy for Logged {
-    fn decide(&mut self, last: Option<&FrameReport>) -> Decisions {
-        let d = self.inner.decide(last);
+    fn decide(&mut self, tracked: &FrameReport) -> Decisions {
+        let d = self.inner.decide(tracked);
         self.decisions.push(d);
         d
     }

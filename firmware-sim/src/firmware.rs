@@ -1,12 +1,12 @@
 //! The flight-controller main loop, `no_std` and allocation-free.
 //!
-//! Per frame: if the previous frame was an agent step (tracking then and
-//! before), the policy turns that frame's report into decisions for this
-//! frame (keyframe yes/no, grid cell size); otherwise the VO's heuristics
-//! run. Then the VO processes the frame and a [`Telemetry`] record goes out.
-//! The decision for frame `t` is thus taken from what the VO reported after
-//! frame `t - 1`: the agent never sees a frame before the VO has processed
-//! it, as on the vehicle.
+//! Per frame: the VO tracks the frame ([`Vo::track`]); if that is an agent
+//! step (tracking now and at the previous frame) the policy turns the
+//! tracked frame's report into the decisions for this very frame (keyframe
+//! yes/no, grid cell size), otherwise the VO's heuristics decide; the VO
+//! finishes the frame ([`Vo::decide`]) and a [`Telemetry`] record goes out.
+//! The agent sees the frame it decides on, after tracking and before any
+//! keyframe insertion, as the heuristics do.
 //!
 //! All memory is borrowed from the caller and sized at compile time: the
 //! VO's pyramid storage ([`STORAGE_BYTES`]), the model, one frame buffer
@@ -239,10 +239,17 @@ impl<'a, P: Policy> Firmware<'a, P> {
         frame: &Frame<'_>,
         clock: &mut C,
     ) -> Result<FrameResult, Error> {
+        // Track the frame, let the agent decide on it (an agent step: the
+        // VO tracks now and did at the previous frame), finish the frame.
         let t0 = clock.ticks();
+        let cam = self.vo.camera();
+        let image = ImageView::new(frame.pixels, cam.width as usize, cam.height as usize)?;
+        let gt = frame.gt_se3();
+        self.vo.track(image, frame.timestamp, gt.as_ref())?;
+        let t1 = clock.ticks();
         let mut action = None;
         let mut decisions = Decisions::HEURISTIC;
-        if self.processed > 0 && self.vo.report().is_agent_step() {
+        if self.vo.awaiting_decision() {
             let report = self.vo.report();
             self.obs.stats = report.map_stats;
             self.obs.keypoints.clear();
@@ -257,14 +264,9 @@ impl<'a, P: Policy> Firmware<'a, P> {
             decisions = a.decisions(self.policy.grid_table());
             action = Some((a.keyframe as u8, a.grid as u8));
         }
-        let t1 = clock.ticks();
-        let cam = self.vo.camera();
-        let image = ImageView::new(frame.pixels, cam.width as usize, cam.height as usize)?;
-        let gt = frame.gt_se3();
-        let report = self
-            .vo
-            .process(image, frame.timestamp, decisions, gt.as_ref())?;
         let t2 = clock.ticks();
+        let report = self.vo.decide(decisions)?;
+        let t3 = clock.ticks();
         self.processed += 1;
         Ok(FrameResult {
             telemetry: Telemetry {
@@ -277,8 +279,8 @@ impl<'a, P: Policy> Firmware<'a, P> {
                 action,
                 tracked: report.tracked,
             },
-            vo_ticks: t2.saturating_sub(t1),
-            agent_ticks: t1.saturating_sub(t0),
+            vo_ticks: t1.saturating_sub(t0).saturating_add(t3.saturating_sub(t2)),
+            agent_ticks: t2.saturating_sub(t1),
         })
     }
 

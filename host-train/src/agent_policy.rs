@@ -141,10 +141,10 @@ impl AgentPolicy {
 }
 
 impl DecisionPolicy for AgentPolicy {
-    fn decide(&mut self, last: Option<&FrameReport>) -> Decisions {
-        let Some(r) = last.filter(|r| r.is_agent_step()) else {
+    fn decide(&mut self, r: &FrameReport) -> Decisions {
+        if !r.is_agent_step() {
             return Decisions::HEURISTIC;
-        };
+        }
         self.steps += 1;
         let t0 = Instant::now();
         let obs = Observation::from_report(r);
@@ -183,10 +183,10 @@ pub enum PolicyChoice {
 }
 
 impl DecisionPolicy for PolicyChoice {
-    fn decide(&mut self, last: Option<&FrameReport>) -> Decisions {
+    fn decide(&mut self, tracked: &FrameReport) -> Decisions {
         match self {
-            PolicyChoice::Builtin(p) => p.decide(last),
-            PolicyChoice::Agent(p) => p.decide(last),
+            PolicyChoice::Builtin(p) => p.decide(tracked),
+            PolicyChoice::Agent(p) => p.decide(tracked),
         }
     }
     fn name(&self) -> String {
@@ -205,11 +205,11 @@ struct Recorder<'p> {
 }
 
 impl DecisionPolicy for Recorder<'_> {
-    fn decide(&mut self, last: Option<&FrameReport>) -> Decisions {
-        if let Some(r) = last.filter(|r| r.is_agent_step()) {
-            self.observations.push(Observation::from_report(r));
+    fn decide(&mut self, tracked: &FrameReport) -> Decisions {
+        if tracked.is_agent_step() {
+            self.observations.push(Observation::from_report(tracked));
         }
-        self.inner.decide(last)
+        self.inner.decide(tracked)
     }
     fn name(&self) -> String {
         format!("{} (recording)", self.inner.name())

@@ -12,9 +12,10 @@ use crate::trajectory::Trajectory;
 
 /// Who takes the per-frame decisions.
 pub trait DecisionPolicy {
-    /// Decisions for the next frame, given the report of the last one
-    /// (`None` before the first frame).
-    fn decide(&mut self, last: Option<&FrameReport>) -> Decisions;
+    /// Decisions for the frame just tracked, given its report from
+    /// [`Vo::track`] (called at agent steps only: the VO tracks, and
+    /// tracked at the previous frame).
+    fn decide(&mut self, tracked: &FrameReport) -> Decisions;
     /// Short name for logs.
     fn name(&self) -> String;
 }
@@ -31,7 +32,7 @@ pub enum BuiltinPolicy {
 }
 
 impl DecisionPolicy for BuiltinPolicy {
-    fn decide(&mut self, _last: Option<&FrameReport>) -> Decisions {
+    fn decide(&mut self, _tracked: &FrameReport) -> Decisions {
         match self {
             BuiltinPolicy::Heuristic => Decisions::HEURISTIC,
             BuiltinPolicy::Always => Decisions {
@@ -261,18 +262,23 @@ pub fn run_vo(
     };
     let mut out = RunOutput::default();
     let (mut stamps, mut poses) = (Vec::new(), Vec::new());
-    let mut last: Option<FrameReport> = None;
     for i in 0..n {
         let (pixels, t, gt) = frames.frame(i)?;
         let view = ImageView::new(&pixels, camera.width as usize, camera.height as usize)
             .map_err(Error::from)?;
-        let dec = match &last {
-            Some(r) if r.is_agent_step() => policy.decide(Some(r)),
-            _ => Decisions::HEURISTIC,
-        };
+        // Track, let the policy decide on the tracked frame, finish it; the
+        // time is the VO's (both halves), not the policy's.
         let t0 = Instant::now();
-        let r = vo.process(view, t, dec, gt.as_ref())?;
-        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        vo.track(view, t, gt.as_ref())?;
+        let mut secs = t0.elapsed().as_secs_f64();
+        if vo.awaiting_decision() {
+            let dec = policy.decide(vo.report());
+            let t1 = Instant::now();
+            vo.decide(dec)?;
+            secs += t1.elapsed().as_secs_f64();
+        }
+        let r = vo.report();
+        let ms = secs * 1e3;
         out.rows.push(FrameRow {
             frame: i,
             timestamp: t,
@@ -293,7 +299,6 @@ pub fn run_vo(
             stamps.push(t);
             poses.push(r.pose);
         }
-        last = Some(r.clone());
         bar.inc(1);
     }
     bar.finish_and_clear();

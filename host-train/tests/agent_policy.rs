@@ -56,10 +56,9 @@ fn f32_and_int8_blobs_drive_the_vo() {
 #[test]
 fn non_agent_steps_fall_back_to_the_heuristic() {
     let mut policy = AgentPolicy::from_blob(&shipped(), "test").unwrap();
-    assert_eq!(policy.decide(None), vo_core::Decisions::HEURISTIC);
     let report = vo_core::FrameReport::default();
     assert!(!report.is_agent_step());
-    assert_eq!(policy.decide(Some(&report)), vo_core::Decisions::HEURISTIC);
+    assert_eq!(policy.decide(&report), vo_core::Decisions::HEURISTIC);
     assert_eq!(policy.steps, 0);
 }
 

@@ -247,3 +247,54 @@ fn privileged_motion_looks_the_configured_horizon_ahead() {
         );
     }
 }
+
+/// The action of a step is the keyframe decision of the frame its
+/// observation showed (tracked, not yet decided): a keyframe requested
+/// there is inserted at that frame, so the next observation counts one
+/// frame since the keyframe, and an observation before the decision never
+/// shows a keyframe of its own frame.
+#[test]
+fn the_action_decides_on_the_frame_the_observation_showed() {
+    let Some(frames) = kitti_frames(40) else {
+        return;
+    };
+    let config = VoEnvConfig {
+        clip_frames: 40,
+        ..VoEnvConfig::default()
+    };
+    let mut env = VoEnv::new(
+        Arc::new(vec![frames]),
+        config,
+        vo_core::Config::default(),
+        1,
+    );
+    let mut obs = env.reset();
+    let mut checked = 0;
+    for k in 0..39 {
+        // keyframes on every other valid step
+        let action = Action {
+            keyframe: k % 2,
+            grid: 1,
+        };
+        let was_valid = obs.valid;
+        let s = env.step(action);
+        if was_valid {
+            assert_eq!(s.info.keyframe_inserted, action.keyframe == 1, "step {k}");
+            if s.observation.valid {
+                // map_stats[1]: frames since the last keyframe, this one included
+                let since = s.observation.stats[1];
+                if action.keyframe == 1 {
+                    assert_eq!(since, 1.0, "step {k}");
+                } else {
+                    assert!(since >= 2.0, "step {k}: {since}");
+                }
+                checked += 1;
+            }
+        }
+        if s.done {
+            break;
+        }
+        obs = s.observation;
+    }
+    assert!(checked >= 15, "{checked} checked steps");
+}

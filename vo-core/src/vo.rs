@@ -225,6 +225,14 @@ impl RelocKeyframe {
     }
 }
 
+/// A frame tracked by [`Vo::track`] whose keyframe decision is still open.
+#[derive(Clone, Copy, Debug)]
+struct Pending {
+    previous_stage: Stage,
+    timestamp: f64,
+    inliers: u16,
+}
+
 /// Everything but the image storage.
 #[derive(Clone, Debug)]
 struct State<const K: usize> {
@@ -250,6 +258,8 @@ struct State<const K: usize> {
     residual: f64,
     residual_ref: f64,
     report: FrameReport<K>,
+    /// Set between [`Vo::track`] and [`Vo::decide`] at an agent step.
+    pending: Option<Pending>,
     pts: [Vec3; MAX_FEATURES],
     pxs: [Vec2; MAX_FEATURES],
     vals: [f64; MAX_FEATURES],
@@ -351,6 +361,7 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
                 residual: 0.0,
                 residual_ref: 0.0,
                 report: FrameReport::default(),
+                pending: None,
                 pts: [Vec3::zeros(); MAX_FEATURES],
                 pxs: [Vec2::zeros(); MAX_FEATURES],
                 vals: [0.0; MAX_FEATURES],
@@ -393,9 +404,12 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         self.st.stage = Stage::Initialising;
     }
 
-    /// Process one frame. `decisions` fields that are `None` fall back to the
-    /// heuristics; `ground_truth` (`T_world_cam`) is needed by ground-truth
-    /// initialisation while initialising and ignored otherwise.
+    /// Process one frame: [`Vo::track`] then [`Vo::decide`] with
+    /// `decisions`. `decisions` fields that are `None` fall back to the
+    /// heuristics (the grid size also applies to the detection of an
+    /// initialisation at this frame); `ground_truth` (`T_world_cam`) is
+    /// needed by ground-truth initialisation while initialising and ignored
+    /// otherwise.
     pub fn process(
         &mut self,
         image: ImageView,
@@ -403,19 +417,89 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         decisions: Decisions,
         ground_truth: Option<&Se3>,
     ) -> Result<&FrameReport<K>, Error> {
+        let grid_px = self.grid_px(&decisions)?;
+        self.track_with(image, timestamp, ground_truth, grid_px)?;
+        self.decide(decisions)
+    }
+
+    /// First half of a frame: build its pyramid, track it and estimate its
+    /// pose, but leave the keyframe decision open when this is an agent step
+    /// ([`FrameReport::is_agent_step`]; [`Vo::awaiting_decision`] is then
+    /// true). The returned report describes the tracked frame before any
+    /// keyframe insertion (`keyframe_inserted` false, `map_stats[1]` counts
+    /// this frame): what a decision maker should see. Any other frame
+    /// (initialising, relocalising, lost) is complete on return.
+    ///
+    /// Why two halves: with [`Vo::process`] a caller decides from the
+    /// previous frame's report, one frame late; the heuristics decide after
+    /// tracking. A decision still open when the next `track` comes is taken
+    /// by the heuristic first, so the map never skips a decision.
+    pub fn track(
+        &mut self,
+        image: ImageView,
+        timestamp: f64,
+        ground_truth: Option<&Se3>,
+    ) -> Result<&FrameReport<K>, Error> {
+        let grid_px = self.st.cfg.grid_cell_px;
+        self.track_with(image, timestamp, ground_truth, grid_px)?;
+        Ok(&self.st.report)
+    }
+
+    /// Second half of a frame: apply `decisions` (a `None` field lets the
+    /// heuristic decide) to the frame [`Vo::track`] left open, inserting a
+    /// keyframe (detecting with the decided grid size) if so decided, and
+    /// return the frame's final report. Without an open decision this
+    /// changes nothing and returns the current report. An invalid grid size
+    /// is an error and leaves the decision open.
+    pub fn decide(&mut self, decisions: Decisions) -> Result<&FrameReport<K>, Error> {
+        let grid_px = self.grid_px(&decisions)?;
+        if self.st.pending.is_some() {
+            let (w, h) = (self.st.cam.width as usize, self.st.cam.height as usize);
+            let half = pyramid_bytes(w, h);
+            let start = self.slot * half;
+            let buf = self
+                .storage
+                .as_ref()
+                .get(start..start + half)
+                .ok_or(Error::StorageTooSmall)?;
+            let cur = levels(buf, w, h).ok_or(Error::InvalidImage)?;
+            self.st.decide_pending(&cur, decisions, grid_px);
+        }
+        Ok(&self.st.report)
+    }
+
+    /// Whether the last [`Vo::track`] left a keyframe decision open.
+    pub fn awaiting_decision(&self) -> bool {
+        self.st.pending.is_some()
+    }
+
+    fn grid_px(&self, decisions: &Decisions) -> Result<u16, Error> {
+        let grid_px = decisions.grid_cell_px.unwrap_or(self.st.cfg.grid_cell_px);
+        if GRID_CELL_SIZES.contains(&grid_px) {
+            Ok(grid_px)
+        } else {
+            Err(Error::InvalidConfig)
+        }
+    }
+
+    fn track_with(
+        &mut self,
+        image: ImageView,
+        timestamp: f64,
+        ground_truth: Option<&Se3>,
+        grid_px: u16,
+    ) -> Result<(), Error> {
         let (w, h) = (self.st.cam.width as usize, self.st.cam.height as usize);
         if image.width() != w || image.height() != h {
             return Err(Error::ImageSizeMismatch);
-        }
-        let grid_px = decisions.grid_cell_px.unwrap_or(self.st.cfg.grid_cell_px);
-        if !GRID_CELL_SIZES.contains(&grid_px) {
-            return Err(Error::InvalidConfig);
         }
         if let Some(gt) = ground_truth {
             if !gt.is_finite() {
                 return Err(Error::NonFinite);
             }
         }
+        // a decision left open by the caller: the heuristic takes it
+        self.decide(Decisions::HEURISTIC)?;
         let half = pyramid_bytes(w, h);
         let buf = self.storage.as_mut();
         let buf = buf.get_mut(..2 * half).ok_or(Error::StorageTooSmall)?;
@@ -433,18 +517,12 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         } else {
             None
         };
-        let res = self.st.step(
-            &cur,
-            prev.as_ref(),
-            timestamp,
-            decisions,
-            grid_px,
-            ground_truth,
-        );
+        let res = self
+            .st
+            .step(&cur, prev.as_ref(), timestamp, grid_px, ground_truth);
         self.slot = cur_slot;
         self.has_prev = true;
-        res?;
-        Ok(&self.st.report)
+        res
     }
 }
 
@@ -473,14 +551,16 @@ impl<const K: usize> State<K> {
         self.init_frames = 0;
         self.residual = 0.0;
         self.residual_ref = 0.0;
+        self.pending = None;
     }
 
+    /// Track one frame; at an agent step leave the keyframe decision open
+    /// (`self.pending`) for [`State::decide_pending`], else finish the frame.
     fn step(
         &mut self,
         cur: &[Level; LEVELS],
         prev: Option<&[Level; LEVELS]>,
         timestamp: f64,
-        dec: Decisions,
         grid_px: u16,
         gt: Option<&Se3>,
     ) -> Result<(), Error> {
@@ -513,12 +593,20 @@ impl<const K: usize> State<K> {
                 }
             }
             (Stage::Tracking, Some(prev)) => {
-                match if good {
-                    self.track(cur, prev, dec, grid_px)
-                } else {
-                    None
-                } {
-                    Some(kf) => kf_inserted = kf,
+                match if good { self.track(cur, prev) } else { None } {
+                    Some(inliers) => {
+                        // The frame counts towards frames-since-keyframe
+                        // until a keyframe decision resets it.
+                        self.frames_since_kf = self.frames_since_kf.saturating_add(1);
+                        self.pending = Some(Pending {
+                            previous_stage,
+                            timestamp,
+                            inliers,
+                        });
+                        let grid = self.cfg.grid_cell_px;
+                        self.fill_report(previous_stage, timestamp, false, grid, Decisions::HEURISTIC);
+                        return Ok(());
+                    }
                     None => {
                         self.stage = Stage::Relocalising;
                         self.reloc_tries = 0;
@@ -544,9 +632,34 @@ impl<const K: usize> State<K> {
         } else {
             self.frames_since_kf = self.frames_since_kf.saturating_add(1);
         }
-        self.fill_report(previous_stage, timestamp, kf_inserted, grid_px, dec);
+        self.fill_report(
+            previous_stage,
+            timestamp,
+            kf_inserted,
+            grid_px,
+            Decisions::HEURISTIC,
+        );
         self.frame = self.frame.wrapping_add(1);
         result
+    }
+
+    /// The keyframe decision of the frame [`State::step`] left open (the
+    /// caller's, or the heuristic's where `dec.keyframe` is `None`), then the
+    /// frame's final report.
+    fn decide_pending(&mut self, cur: &[Level; LEVELS], dec: Decisions, grid_px: u16) {
+        let Some(p) = self.pending.take() else {
+            return;
+        };
+        let kf = match dec.keyframe {
+            Some(k) => k,
+            None => self.heuristic_keyframe(cur, p.inliers),
+        };
+        if kf {
+            self.insert_keyframe(cur, grid_px);
+            self.frames_since_kf = 0;
+        }
+        self.fill_report(p.previous_stage, p.timestamp, kf, grid_px, dec);
+        self.frame = self.frame.wrapping_add(1);
     }
 
     // ---------------------------------------------------------------- init
@@ -775,13 +888,9 @@ impl<const K: usize> State<K> {
     // ------------------------------------------------------------ tracking
 
     /// Track the frame; `None` on failure, else whether a keyframe was inserted.
-    fn track(
-        &mut self,
-        cur: &[Level; LEVELS],
-        prev: &[Level; LEVELS],
-        dec: Decisions,
-        grid_px: u16,
-    ) -> Option<bool> {
+    /// Track the features into `cur`, optimise the pose, update the depth
+    /// filters; the landmark inliers, or `None` when tracking failed.
+    fn track(&mut self, cur: &[Level; LEVELS], prev: &[Level; LEVELS]) -> Option<u16> {
         let pred = if self.cfg.motion_prior {
             self.pose * self.velocity
         } else {
@@ -954,15 +1063,7 @@ impl<const K: usize> State<K> {
             .filter(|f| f.kind == Kind::Landmark)
             .count() as u16;
         self.last_landmarks = landmarks;
-        // keyframe decision
-        let kf = match dec.keyframe {
-            Some(k) => k,
-            None => self.heuristic_keyframe(cur, inliers),
-        };
-        if kf {
-            self.insert_keyframe(cur, grid_px);
-        }
-        Some(kf)
+        Some(inliers)
     }
 
     /// Copy the landmarks' world points and pixels into the scratch arrays;
@@ -1011,7 +1112,8 @@ impl<const K: usize> State<K> {
     }
 
     fn heuristic_keyframe(&mut self, cur: &[Level; LEVELS], tracked: u16) -> bool {
-        let frames = self.frames_since_kf + 1;
+        // already counts the frame being decided (see `step`)
+        let frames = self.frames_since_kf;
         match self.cfg.heuristic {
             KeyframeHeuristic::Svo => {
                 let n = self.features.len();
@@ -1516,6 +1618,87 @@ mod tests {
             .map(|(e, t)| (s.transform(e) - t).norm_squared())
             .sum();
         libm::sqrt(se / r.est.len() as f64)
+    }
+
+    #[test]
+    fn track_then_decide_equals_process_and_decides_on_the_tracked_frame() {
+        let cfg = Config {
+            grid_cell_px: 20,
+            ..Config::default()
+        };
+        let cam = testscene::camera();
+        let (mut a, mut b, mut c) = (new_vo(cfg), new_vo(cfg), new_vo(cfg));
+        let mut open = 0;
+        for k in 0..80 {
+            let gt = testscene::pose(k, 0.08);
+            let img = testscene::render(&cam, &gt);
+            let view = ImageView::new(&img, 376, 240).unwrap();
+            let t = k as f64 * 0.05;
+            let ra = a.process(view, t, Decisions::HEURISTIC, Some(&gt)).unwrap().clone();
+            // the two halves with the heuristic deciding: the same frame
+            let rb = b.track(view, t, Some(&gt)).unwrap().clone();
+            assert_eq!(b.awaiting_decision(), rb.is_agent_step(), "frame {k}");
+            if b.awaiting_decision() {
+                open += 1;
+                // what a decision maker sees: the tracked frame, no keyframe yet
+                assert!(!rb.keyframe_inserted);
+                assert_eq!(rb.pose, ra.pose);
+                // frames since the keyframe already count this frame
+                if !ra.keyframe_inserted {
+                    assert_eq!(rb.map_stats[1], ra.map_stats[1]);
+                }
+                // a bad grid size is refused and the decision stays open
+                let bad = Decisions {
+                    keyframe: Some(true),
+                    grid_cell_px: Some(21),
+                };
+                assert_eq!(b.decide(bad).err(), Some(Error::InvalidConfig));
+                assert!(b.awaiting_decision());
+            }
+            let rb = b.decide(Decisions::HEURISTIC).unwrap().clone();
+            assert_eq!(rb, ra, "frame {k}");
+            assert!(!b.awaiting_decision());
+            // deciding again changes nothing
+            assert_eq!(b.decide(Decisions::HEURISTIC).unwrap(), &ra);
+            // never deciding: the next track lets the heuristic decide first
+            let rc = c.track(view, t, Some(&gt)).unwrap();
+            assert_eq!(rc.pose, ra.pose, "frame {k}");
+        }
+        assert!(open > 50, "only {open} agent steps");
+    }
+
+    #[test]
+    fn a_decision_applies_to_the_frame_just_tracked() {
+        let cfg = Config {
+            grid_cell_px: 20,
+            ..Config::default()
+        };
+        let cam = testscene::camera();
+        let mut vo = new_vo(cfg);
+        let mut decided = 0;
+        for k in 0..40 {
+            let gt = testscene::pose(k, 0.08);
+            let img = testscene::render(&cam, &gt);
+            let view = ImageView::new(&img, 376, 240).unwrap();
+            let r = vo.track(view, k as f64 * 0.05, Some(&gt)).unwrap();
+            if !r.is_agent_step() {
+                continue;
+            }
+            let (kfs, frame) = (r.keyframes_in_map, r.frame_index);
+            let r = vo
+                .decide(Decisions {
+                    keyframe: Some(true),
+                    grid_cell_px: Some(40),
+                })
+                .unwrap();
+            assert!(r.keyframe_inserted && r.decided_by_caller);
+            assert_eq!(r.frame_index, frame);
+            assert_eq!(r.grid_cell_px, 40);
+            assert_eq!(r.map_stats[1], 0.0);
+            assert!(r.keyframes_in_map >= kfs.min(cfg.max_keyframes as u16 - 1));
+            decided += 1;
+        }
+        assert!(decided > 20);
     }
 
     #[test]

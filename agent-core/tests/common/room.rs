@@ -77,26 +77,25 @@ pub fn record(seed: u64, frames: usize, p_kf: f32) -> Vec<Observation> {
     let phase = 6.0 * f64::from(rng.next_f32());
     let sway = 0.3 + 0.6 * f64::from(rng.next_f32());
     let mut out = Vec::new();
-    let mut decisions = Decisions::HEURISTIC;
     for k in 0..frames {
         let gt = pose(k, speed, phase, sway);
         let img = render(&cam, &gt);
         let view = ImageView::new(&img, W, H).expect("view");
-        let Ok(rep) = vo.process(view, k as f64 * 0.05, decisions, Some(&gt)) else {
-            decisions = Decisions::HEURISTIC;
+        let Ok(rep) = vo.track(view, k as f64 * 0.05, Some(&gt)) else {
             continue;
         };
-        decisions = if rep.is_agent_step() {
+        if rep.is_agent_step() {
             out.push(Observation::from_report(rep));
             let kf = rng.next_f32() < p_kf;
             let g = (rng.next_u32() % 5) as usize;
-            Decisions {
+            let decisions = Decisions {
                 keyframe: Some(kf),
                 grid_cell_px: GRID_CELL_SIZES.get(g).copied(),
+            };
+            if vo.decide(decisions).is_err() {
+                continue;
             }
-        } else {
-            Decisions::HEURISTIC
-        };
+        }
     }
     out
 }

@@ -60,7 +60,8 @@ pub struct Step {
 /// Per-step diagnostics the trainer aggregates into its metrics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepInfo {
-    /// A keyframe was inserted at this step.
+    /// A keyframe was inserted at the frame this step's decision applied
+    /// to (VO envs: the frame the step's observation showed).
     pub keyframe_inserted: bool,
     /// Translation error of the reward window (VO envs), if computed.
     pub e_tran: Option<f32>,

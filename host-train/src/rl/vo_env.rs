@@ -6,10 +6,12 @@
 //! clip or when the VO resets (`Stage::Lost`).
 //!
 //! Step semantics: the observation of frame `t` is the VO's report after
-//! frame `t`; the action taken there is applied while processing frame
-//! `t + 1` (its keyframe decision and grid size), and the reward of the step
-//! is measured after frame `t + 1`. Invalid steps (not tracking at `t` or
-//! `t - 1`) run the VO's heuristic and earn no reward.
+//! tracking frame `t` (`Vo::track`, before any keyframe insertion); the
+//! action taken there is frame `t`'s own keyframe decision and grid size
+//! (`Vo::decide`), as the VO's heuristics decide after tracking; the step
+//! then tracks frame `t + 1`, where its reward is measured. Invalid steps
+//! (not tracking at `t` or `t - 1`) run the VO's heuristic and earn no
+//! reward.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -310,9 +312,10 @@ impl VoEnv {
         p
     }
 
-    /// Process frame `self.t`; returns (report clone, vo seconds, frame
+    /// Track frame `self.t` (its keyframe decision stays open at an agent
+    /// step, for the next `step`); returns (report clone, vo seconds, frame
     /// fetch/render seconds).
-    fn process(&mut self, decisions: Decisions) -> (Option<vo_core::FrameReport>, f32, f32) {
+    fn track(&mut self) -> (Option<vo_core::FrameReport>, f32, f32) {
         let t_render = Instant::now();
         let (view, gt, ts) = match (&self.clip, &self.source) {
             (Clip::Stored(seq), Source::Pool(pool)) => {
@@ -344,7 +347,7 @@ impl VoEnv {
         let render_s = t_render.elapsed().as_secs_f32();
         let t_vo = Instant::now();
         let report = match (self.vo.as_mut(), view) {
-            (Some(vo), Some(view)) => vo.process(view, ts, decisions, Some(&gt)).ok().cloned(),
+            (Some(vo), Some(view)) => vo.track(view, ts, Some(&gt)).ok().cloned(),
             _ => None,
         };
         (report, t_vo.elapsed().as_secs_f32(), render_s)
@@ -407,7 +410,7 @@ impl Env for VoEnv {
         } else if let Some(vo) = self.vo.as_mut() {
             vo.reset();
         }
-        let (report, _, _) = self.process(Decisions::HEURISTIC);
+        let (report, _, _) = self.track();
         self.valid = false;
         match report {
             Some(r) => observe(&r, self.privileged()),
@@ -422,10 +425,9 @@ impl Env for VoEnv {
         // What the heuristic did at this frame: its keyframe decision (at a
         // valid step the VO tracks, so an inserted keyframe is its choice)
         // and the cell size it detected with.
-        let cell = self.vo.as_ref().map(|vo| vo.report().grid_cell_px);
         let grid = GRID_CELL_SIZES
             .iter()
-            .position(|&c| Some(c) == cell)
+            .position(|&c| c == self.vo_config.grid_cell_px)
             .unwrap_or(0);
         let action = Action {
             keyframe: usize::from(step.info.keyframe_inserted),
@@ -436,8 +438,10 @@ impl Env for VoEnv {
 }
 
 impl VoEnv {
-    /// Advance one step; `None` lets the VO's heuristic decide even at a
-    /// valid step (the baseline in evaluation; its reward charges the
+    /// Advance one step: decide on the frame the observation showed (the
+    /// VO tracked it and left its keyframe decision open at a valid step),
+    /// then track the next frame. `None` lets the VO's heuristic decide even
+    /// at a valid step (the baseline in evaluation; its reward charges the
     /// keyframes the heuristic inserted, so it compares with an agent's).
     pub fn step_with(&mut self, action: Option<Action>) -> Step {
         let decided = self.valid;
@@ -445,8 +449,19 @@ impl VoEnv {
             Some(a) if decided => Decisions::from_action_indices(a.keyframe, a.grid),
             _ => Decisions::HEURISTIC,
         };
+        let t_decide = Instant::now();
+        let inserted = match self.vo.as_mut() {
+            Some(vo) => vo.decide(decisions).ok().map(|r| r.keyframe_inserted),
+            None => None,
+        };
+        let decide_s = t_decide.elapsed().as_secs_f32();
         self.t += 1;
-        let (report, vo_s, render_s) = self.process(decisions);
+        let (report, vo_s, render_s) = match inserted {
+            Some(_) => self.track(),
+            None => (None, 0.0, 0.0),
+        };
+        let vo_s = vo_s + decide_s;
+        let inserted = inserted.unwrap_or(false);
         let Some(report) = report else {
             // The VO rejected the frame: end the episode as a failure.
             self.valid = false;
@@ -472,7 +487,7 @@ impl VoEnv {
         let failed = report.stage == Stage::Lost;
         let keyframe_charged = match action {
             Some(a) => a.keyframe == 1,
-            None => report.keyframe_inserted,
+            None => inserted,
         };
         let mut reward = if decided {
             self.config
@@ -494,7 +509,7 @@ impl VoEnv {
             reward,
             done,
             info: StepInfo {
-                keyframe_inserted: report.keyframe_inserted,
+                keyframe_inserted: inserted,
                 e_tran: self.e_tran.map(|e| e as f32),
                 failed,
                 vo_s,
