@@ -131,6 +131,15 @@ impl AgentPolicy {
         &self.model
     }
 
+    /// Greedy decisions for `obs` (what [`DecisionPolicy::decide`] takes at
+    /// an agent step; not counted in its statistics).
+    pub fn decide_observation(&mut self, obs: &Observation) -> Decisions {
+        match &*self.model {
+            AgentModel::F32(f) => f.decide(obs, &mut self.scratch),
+            AgentModel::Int8(q) => q.decide(obs, &mut self.scratch),
+        }
+    }
+
     /// Logits for `obs` (layout of `agent_core::forward_f32_logits`).
     pub fn logits(&mut self, obs: &Observation) -> [f32; agent_core::dims::N_LOGITS] {
         match &*self.model {

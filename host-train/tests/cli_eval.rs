@@ -295,3 +295,31 @@ fn grid_search_writes_a_best_config_that_run_reads_back() {
     assert!(!ok && stderr.contains("training range"), "{stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `rlvo rl-eval --blob`: the exported network (here the shipped int8
+/// blob) scored on a config's held-out synthetic sequences; a corrupt blob
+/// is a clear error.
+#[test]
+fn rl_eval_scores_an_exported_blob() {
+    let dir = temp("rl_eval_blob");
+    let config = dir.join("eval.toml");
+    std::fs::write(
+        &config,
+        "[run]\nout_dir = \"unused\"\nenv = \"vo\"\n\n[vo.synth]\nworlds = [\"office\"]\nframes = 40\nscale = 0.5\nvalidation_sequences = 1\nvalidation_frames = 40\n",
+    )
+    .unwrap();
+    let blob = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/agent_vo_int8.postcard");
+    let cfg = config.to_str().unwrap();
+    let (ok, out, err) = rlvo(&["rl-eval", "--config", cfg, "--blob", blob, "--agent-only"]);
+    assert!(ok, "{out}\n{err}");
+    let line = out.lines().find(|l| l.starts_with("agent")).unwrap_or("");
+    assert!(line.contains("reward/step") && line.contains("failures"), "{out}");
+    assert!(line.contains("/1"), "one validation sequence: {line}");
+
+    let bad = dir.join("bad.postcard");
+    std::fs::write(&bad, b"not a blob").unwrap();
+    let (ok, _, err) = rlvo(&["rl-eval", "--config", cfg, "--blob", bad.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(err.contains("bad.postcard"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

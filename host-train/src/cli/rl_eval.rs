@@ -7,6 +7,9 @@ use std::path::PathBuf;
 use burn::tensor::Device;
 use clap::Args;
 
+use agent_core::Observation as AgentObservation;
+
+use crate::agent_policy::AgentPolicy;
 use crate::rl::checkpoint::Checkpoint;
 use crate::rl::env::{Action, GRID_ACTIONS, KEYFRAME_ACTIONS};
 use crate::rl::ppo::Trainer;
@@ -23,8 +26,13 @@ pub struct RlEvalArgs {
     #[arg(long)]
     pub config: PathBuf,
     /// Checkpoint of the agent (default: the run directory's).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "blob")]
     pub checkpoint: Option<PathBuf>,
+    /// Evaluate an exported agent blob (f32 or int8, e.g. the shipped
+    /// `models/agent_vo_int8.postcard`) instead of a checkpoint: the network
+    /// that flies, greedy.
+    #[arg(long)]
+    pub blob: Option<PathBuf>,
     /// Evaluate only the agent (e.g. to pick a checkpoint of a run by its
     /// validation score), not the baselines.
     #[arg(long)]
@@ -58,14 +66,53 @@ pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
     }
     let vo = config.vo.vo_config()?;
     let env = &config.vo.env;
+    let agent = match &args.blob {
+        Some(path) => {
+            let mut policy = AgentPolicy::load(path)?;
+            println!(
+                "{} validation episodes; agent from {}",
+                episodes.len(),
+                path.display()
+            );
+            evaluate_episodes(&episodes, env, vo, &mut |o| {
+                let mut a = AgentObservation::new(o.stats);
+                for k in o.keypoints.iter() {
+                    a.push(k[0], k[1], k[2]);
+                }
+                let d = policy.decide_observation(&a);
+                Some(Action {
+                    keyframe: usize::from(d.keyframe == Some(true)),
+                    grid: vo_core::GRID_CELL_SIZES
+                        .iter()
+                        .position(|&c| Some(c) == d.grid_cell_px)
+                        .unwrap_or(0),
+                })
+            })
+        }
+        None => checkpoint_agent(&args, &config, setup.train, &episodes)?,
+    };
+    if args.agent_only {
+        line("agent", &agent);
+        return Ok(());
+    }
+    baselines(&agent, &episodes, &config)
+}
+
+/// The greedy agent of a training checkpoint on `episodes`.
+fn checkpoint_agent(
+    args: &RlEvalArgs,
+    config: &TrainConfig,
+    train: crate::rl::vo_env::Source,
+    episodes: &[crate::rl::vo_env::Episode],
+) -> Result<EvalSummary, Box<dyn std::error::Error>> {
+    let vo = config.vo.vo_config()?;
+    let env = &config.vo.env;
     let ckpt_path = args
         .checkpoint
+        .clone()
         .unwrap_or_else(|| config.run.out_dir.join(crate::rl::session::CHECKPOINT_FILE));
     let ckpt = Checkpoint::load(&ckpt_path)?;
-    let mut trainer = trainer_for(
-        &config,
-        vec![VoEnv::from_source(setup.train, env.clone(), vo, 0)],
-    );
+    let mut trainer = trainer_for(config, vec![VoEnv::from_source(train, env.clone(), vo, 0)]);
     trainer.restore(ckpt.state)?;
     println!(
         "{} validation episodes; agent from {} (iteration {})",
@@ -73,13 +120,19 @@ pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
         ckpt_path.display(),
         trainer.iteration()
     );
-    let agent = evaluate_episodes(&episodes, env, vo, &mut |o| {
+    Ok(evaluate_episodes(episodes, env, vo, &mut |o| {
         trainer.act_greedy(std::slice::from_ref(o)).first().copied()
-    });
-    if args.agent_only {
-        line("agent", &agent);
-        return Ok(());
-    }
+    }))
+}
+
+/// The agent's line and the baselines' (random, heuristic, never, always).
+fn baselines(
+    agent: &EvalSummary,
+    episodes: &[crate::rl::vo_env::Episode],
+    config: &TrainConfig,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let vo = config.vo.vo_config()?;
+    let env = &config.vo.env;
     let mut rng = Rng::new(7);
     let random = evaluate_episodes(&episodes, env, vo, &mut |_| {
         Some(Action {
@@ -97,7 +150,7 @@ pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
     let fixed = |keyframe| move |_: &_| Some(Action { keyframe, grid });
     let never = evaluate_episodes(&episodes, env, vo, &mut fixed(0));
     let always = evaluate_episodes(&episodes, env, vo, &mut fixed(1));
-    line("agent", &agent);
+    line("agent", agent);
     line("random", &random);
     line("heuristic", &heuristic);
     line("never", &never);
