@@ -308,12 +308,18 @@ fn rl_eval_scores_an_exported_blob() {
         "[run]\nout_dir = \"unused\"\nenv = \"vo\"\n\n[vo.synth]\nworlds = [\"office\"]\nframes = 40\nscale = 0.5\nvalidation_sequences = 1\nvalidation_frames = 40\n",
     )
     .unwrap();
-    let blob = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/agent_vo_int8.postcard");
+    let blob = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../models/agent_vo_int8.postcard"
+    );
     let cfg = config.to_str().unwrap();
     let (ok, out, err) = rlvo(&["rl-eval", "--config", cfg, "--blob", blob, "--agent-only"]);
     assert!(ok, "{out}\n{err}");
     let line = out.lines().find(|l| l.starts_with("agent")).unwrap_or("");
-    assert!(line.contains("reward/step") && line.contains("failures"), "{out}");
+    assert!(
+        line.contains("reward/step") && line.contains("failures"),
+        "{out}"
+    );
     assert!(line.contains("/1"), "one validation sequence: {line}");
 
     let bad = dir.join("bad.postcard");

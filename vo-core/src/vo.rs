@@ -604,7 +604,13 @@ impl<const K: usize> State<K> {
                             inliers,
                         });
                         let grid = self.cfg.grid_cell_px;
-                        self.fill_report(previous_stage, timestamp, false, grid, Decisions::HEURISTIC);
+                        self.fill_report(
+                            previous_stage,
+                            timestamp,
+                            false,
+                            grid,
+                            Decisions::HEURISTIC,
+                        );
                         return Ok(());
                     }
                     None => {
@@ -1634,7 +1640,10 @@ mod tests {
             let img = testscene::render(&cam, &gt);
             let view = ImageView::new(&img, 376, 240).unwrap();
             let t = k as f64 * 0.05;
-            let ra = a.process(view, t, Decisions::HEURISTIC, Some(&gt)).unwrap().clone();
+            let ra = a
+                .process(view, t, Decisions::HEURISTIC, Some(&gt))
+                .unwrap()
+                .clone();
             // the two halves with the heuristic deciding: the same frame
             let rb = b.track(view, t, Some(&gt)).unwrap().clone();
             assert_eq!(b.awaiting_decision(), rb.is_agent_step(), "frame {k}");
@@ -1695,7 +1704,7 @@ mod tests {
             assert_eq!(r.frame_index, frame);
             assert_eq!(r.grid_cell_px, 40);
             assert_eq!(r.map_stats[1], 0.0);
-            assert!(r.keyframes_in_map >= kfs.min(cfg.max_keyframes as u16 - 1));
+            assert!(r.keyframes_in_map >= kfs.min(cfg.max_keyframes - 1));
             decided += 1;
         }
         assert!(decided > 20);

@@ -134,22 +134,22 @@ fn baselines(
     let vo = config.vo.vo_config()?;
     let env = &config.vo.env;
     let mut rng = Rng::new(7);
-    let random = evaluate_episodes(&episodes, env, vo, &mut |_| {
+    let random = evaluate_episodes(episodes, env, vo, &mut |_| {
         Some(Action {
             keyframe: rng.below(KEYFRAME_ACTIONS),
             grid: rng.below(GRID_ACTIONS),
         })
     });
     // Heuristic: the VO's own rule decides every frame (the baseline).
-    let heuristic = evaluate_episodes(&episodes, env, vo, &mut |_| None);
+    let heuristic = evaluate_episodes(episodes, env, vo, &mut |_| None);
     // The two extremes of the keyframe head, at the configured cell size.
     let grid = vo_core::GRID_CELL_SIZES
         .iter()
         .position(|&c| c == vo.grid_cell_px)
         .unwrap_or(0);
     let fixed = |keyframe| move |_: &_| Some(Action { keyframe, grid });
-    let never = evaluate_episodes(&episodes, env, vo, &mut fixed(0));
-    let always = evaluate_episodes(&episodes, env, vo, &mut fixed(1));
+    let never = evaluate_episodes(episodes, env, vo, &mut fixed(0));
+    let always = evaluate_episodes(episodes, env, vo, &mut fixed(1));
     line("agent", agent);
     line("random", &random);
     line("heuristic", &heuristic);
