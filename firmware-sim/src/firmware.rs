@@ -180,7 +180,6 @@ pub struct Firmware<'a, P: Policy> {
     policy: &'a P,
     obs: Observation,
     scratch: Scratch,
-    processed: u32,
 }
 
 impl<'a, P: Policy> Firmware<'a, P> {
@@ -208,7 +207,6 @@ impl<'a, P: Policy> Firmware<'a, P> {
             policy,
             obs: Observation::default(),
             scratch: Scratch::new(),
-            processed: 0,
         })
     }
 
@@ -267,7 +265,6 @@ impl<'a, P: Policy> Firmware<'a, P> {
         let t2 = clock.ticks();
         let report = self.vo.decide(decisions)?;
         let t3 = clock.ticks();
-        self.processed += 1;
         Ok(FrameResult {
             telemetry: Telemetry {
                 frame: frame.index,

@@ -73,7 +73,9 @@ pub struct FrameReport<const K: usize = DEFAULT_KEYPOINTS> {
     pub keyframe_inserted: bool,
     /// Grid cell size used for detection at this frame (level-0 pixels).
     pub grid_cell_px: u16,
-    /// Whether the caller's decisions were applied (false: heuristic ran).
+    /// Whether the caller's keyframe decision was applied at this frame (an
+    /// agent step); false where the heuristic decided or the frame had no
+    /// keyframe decision (initialising, relocalising, lost).
     pub decided_by_caller: bool,
     /// Keyframes in the local map after this frame.
     pub keyframes_in_map: u16,

@@ -400,6 +400,10 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
     /// Drop the map and start initialising again with the next frame (the
     /// frame counter keeps running).
     pub fn reset(&mut self) {
+        // a frame left undecided still counts as a frame
+        if self.st.pending.is_some() {
+            self.st.frame = self.st.frame.wrapping_add(1);
+        }
         self.st.reset();
         self.st.stage = Stage::Initialising;
     }
@@ -417,6 +421,10 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         decisions: Decisions,
         ground_truth: Option<&Se3>,
     ) -> Result<&FrameReport<K>, Error> {
+        let (w, h) = (self.st.cam.width as usize, self.st.cam.height as usize);
+        if image.width() != w || image.height() != h {
+            return Err(Error::ImageSizeMismatch);
+        }
         let grid_px = self.grid_px(&decisions)?;
         self.track_with(image, timestamp, ground_truth, grid_px)?;
         self.decide(decisions)
@@ -1674,6 +1682,36 @@ mod tests {
             assert_eq!(rc.pose, ra.pose, "frame {k}");
         }
         assert!(open > 50, "only {open} agent steps");
+    }
+
+    #[test]
+    fn reset_with_an_open_decision_keeps_the_frame_counter_running() {
+        let cfg = Config {
+            grid_cell_px: 20,
+            ..Config::default()
+        };
+        let cam = testscene::camera();
+        let mut vo = new_vo(cfg);
+        let mut open_at = None;
+        for k in 0..30 {
+            let gt = testscene::pose(k, 0.08);
+            let img = testscene::render(&cam, &gt);
+            let view = ImageView::new(&img, 376, 240).unwrap();
+            let r = vo.track(view, k as f64 * 0.05, Some(&gt)).unwrap();
+            assert_eq!(r.frame_index as usize, k);
+            if open_at.is_some() {
+                // the frame after the reset: initialising, next index
+                assert_eq!(r.stage, Stage::Initialising);
+                assert!(!vo.awaiting_decision());
+                return;
+            }
+            if vo.awaiting_decision() {
+                open_at = Some(k);
+                vo.reset();
+                assert!(!vo.awaiting_decision());
+            }
+        }
+        panic!("never reached an agent step");
     }
 
     #[test]

@@ -470,6 +470,7 @@ impl VoEnv {
                 reward: -self.config.reward.failure,
                 done: true,
                 info: StepInfo {
+                    keyframe_inserted: inserted,
                     failed: true,
                     vo_s,
                     render_s,
