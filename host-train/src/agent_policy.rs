@@ -156,11 +156,7 @@ impl DecisionPolicy for AgentPolicy {
         }
         self.steps += 1;
         let t0 = Instant::now();
-        let obs = Observation::from_report(r);
-        let d = match &*self.model {
-            AgentModel::F32(f) => f.decide(&obs, &mut self.scratch),
-            AgentModel::Int8(q) => q.decide(&obs, &mut self.scratch),
-        };
+        let d = self.decide_observation(&Observation::from_report(r));
         self.decide_ns += u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
         d
     }

@@ -1594,7 +1594,6 @@ mod tests {
     }
 
     fn run(vo: &mut TestVo, frames: usize, speed: f64, dec: Decisions) -> Run {
-        let cam = testscene::camera();
         let mut r = Run {
             est: std::vec::Vec::new(),
             truth: std::vec::Vec::new(),
@@ -1603,8 +1602,7 @@ mod tests {
             poses: std::vec::Vec::new(),
         };
         for k in 0..frames {
-            let gt = testscene::pose(k, speed);
-            let img = testscene::render(&cam, &gt);
+            let (gt, img) = room_frame(k, speed);
             let view = ImageView::new(&img, 376, 240).unwrap();
             let d = if vo.stage() == Stage::Tracking {
                 dec
@@ -1634,18 +1632,29 @@ mod tests {
         libm::sqrt(se / r.est.len() as f64)
     }
 
-    #[test]
-    fn track_then_decide_equals_process_and_decides_on_the_tracked_frame() {
-        let cfg = Config {
+    /// The default configuration with the finest grid (the test camera is
+    /// half the EuRoC size).
+    fn fine_grid() -> Config {
+        Config {
             grid_cell_px: 20,
             ..Config::default()
-        };
-        let cam = testscene::camera();
+        }
+    }
+
+    /// Ground truth and image of frame `k` of the test room at `speed`.
+    fn room_frame(k: usize, speed: f64) -> (Se3, std::vec::Vec<u8>) {
+        let gt = testscene::pose(k, speed);
+        let img = testscene::render(&testscene::camera(), &gt);
+        (gt, img)
+    }
+
+    #[test]
+    fn track_then_decide_equals_process_and_decides_on_the_tracked_frame() {
+        let cfg = fine_grid();
         let (mut a, mut b, mut c) = (new_vo(cfg), new_vo(cfg), new_vo(cfg));
         let mut open = 0;
         for k in 0..80 {
-            let gt = testscene::pose(k, 0.08);
-            let img = testscene::render(&cam, &gt);
+            let (gt, img) = room_frame(k, 0.08);
             let view = ImageView::new(&img, 376, 240).unwrap();
             let t = k as f64 * 0.05;
             let ra = a
@@ -1686,16 +1695,10 @@ mod tests {
 
     #[test]
     fn reset_with_an_open_decision_keeps_the_frame_counter_running() {
-        let cfg = Config {
-            grid_cell_px: 20,
-            ..Config::default()
-        };
-        let cam = testscene::camera();
-        let mut vo = new_vo(cfg);
+        let mut vo = new_vo(fine_grid());
         let mut open_at = None;
         for k in 0..30 {
-            let gt = testscene::pose(k, 0.08);
-            let img = testscene::render(&cam, &gt);
+            let (gt, img) = room_frame(k, 0.08);
             let view = ImageView::new(&img, 376, 240).unwrap();
             let r = vo.track(view, k as f64 * 0.05, Some(&gt)).unwrap();
             assert_eq!(r.frame_index as usize, k);
@@ -1716,16 +1719,11 @@ mod tests {
 
     #[test]
     fn a_decision_applies_to_the_frame_just_tracked() {
-        let cfg = Config {
-            grid_cell_px: 20,
-            ..Config::default()
-        };
-        let cam = testscene::camera();
+        let cfg = fine_grid();
         let mut vo = new_vo(cfg);
         let mut decided = 0;
         for k in 0..40 {
-            let gt = testscene::pose(k, 0.08);
-            let img = testscene::render(&cam, &gt);
+            let (gt, img) = room_frame(k, 0.08);
             let view = ImageView::new(&img, 376, 240).unwrap();
             let r = vo.track(view, k as f64 * 0.05, Some(&gt)).unwrap();
             if !r.is_agent_step() {

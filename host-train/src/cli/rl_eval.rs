@@ -7,8 +7,6 @@ use std::path::PathBuf;
 use burn::tensor::Device;
 use clap::Args;
 
-use agent_core::Observation as AgentObservation;
-
 use crate::agent_policy::AgentPolicy;
 use crate::rl::checkpoint::Checkpoint;
 use crate::rl::env::{Action, GRID_ACTIONS, KEYFRAME_ACTIONS};
@@ -75,11 +73,7 @@ pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
                 path.display()
             );
             evaluate_episodes(&episodes, env, vo, &mut |o| {
-                let mut a = AgentObservation::new(o.stats);
-                for k in o.keypoints.iter() {
-                    a.push(k[0], k[1], k[2]);
-                }
-                let d = policy.decide_observation(&a);
+                let d = policy.decide_observation(&o.to_agent());
                 Some(Action {
                     keyframe: usize::from(d.keyframe == Some(true)),
                     grid: vo_core::GRID_CELL_SIZES

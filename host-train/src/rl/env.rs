@@ -35,6 +35,20 @@ pub struct Observation {
     pub valid: bool,
 }
 
+impl Observation {
+    /// The actor's part in `agent-core`'s format (what the exported network
+    /// reads; keypoints beyond its capacity are dropped).
+    pub fn to_agent(&self) -> agent_core::Observation {
+        let mut a = agent_core::Observation::new(self.stats);
+        for k in &self.keypoints {
+            if !a.push(k[0], k[1], k[2]) {
+                break;
+            }
+        }
+        a
+    }
+}
+
 /// The agent's decision: one index per head.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Action {

@@ -50,7 +50,8 @@ pub const LOGITS: usize = KEYFRAME_ACTIONS + GRID_ACTIONS;
 pub const ACTOR_IN: usize = MAP_STATS + ENCODED;
 /// Critic input width.
 pub const CRITIC_IN: usize = ACTOR_IN + PRIVILEGED;
-/// LayerNorm epsilon (burn's default, and what the exported header says).
+/// LayerNorm epsilon (burn's and PyTorch's default; the encoder's forward
+/// uses it directly, and the exported blob header carries it).
 pub const LN_EPS: f32 = 1e-5;
 
 /// Model options.
@@ -108,7 +109,9 @@ impl KeypointEncoder {
             .collect();
         KeypointEncoder {
             embed: dense(KEYPOINT_DIM, EMBED_DIM, 1.0, rng, device),
-            norm: LayerNormConfig::new(EMBED_DIM).init(device),
+            norm: LayerNormConfig::new(EMBED_DIM)
+                .with_epsilon(f64::from(LN_EPS))
+                .init(device),
             queries: Param::from_tensor(Tensor::from_data(
                 TensorData::new(q, [QUERIES, EMBED_DIM]),
                 device,

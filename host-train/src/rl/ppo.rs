@@ -13,9 +13,9 @@ use serde::{Deserialize, Serialize};
 use vo_core::report::MAP_STATS;
 
 use super::buffer::{Entry, RolloutBuffer};
-use agent_core::{FoldedF32, Observation as AgentObservation, Provenance, Scratch};
+use agent_core::{FoldedF32, Provenance, Scratch};
 
-use super::env::{Action, Env, Observation, Step, GRID_ACTIONS, KEYFRAME_ACTIONS, MAX_KEYPOINTS};
+use super::env::{Action, Env, Observation, Step, GRID_ACTIONS, KEYFRAME_ACTIONS};
 use super::export::{model_f32, normaliser};
 use super::grad_clip::clip_global_norm;
 use super::model::{ActorCritic, Batch, ModelConfig, LOGITS};
@@ -224,16 +224,23 @@ fn sample_action(
     let Some(actor) = actor.filter(|_| obs.valid) else {
         return Action::default();
     };
-    let mut a = AgentObservation::new(obs.stats);
-    for k in obs.keypoints.iter().take(MAX_KEYPOINTS) {
-        a.push(k[0], k[1], k[2]);
-    }
-    let logits = actor.logits(&a, scratch);
+    let logits = actor.logits(&obs.to_agent(), scratch);
     let (kf, grid) = logits.split_at(KEYFRAME_ACTIONS);
     Action {
         keyframe: rng.categorical(kf),
         grid: rng.categorical(grid),
     }
+}
+
+/// What every env worker of a rollout chunk shares (read-only).
+#[derive(Clone, Copy)]
+struct ChunkPolicy<'a> {
+    /// Let the env's expert act (imitation warm-up).
+    expert: bool,
+    /// The folded actor (`None`: default actions).
+    actor: Option<&'a FoldedF32>,
+    /// The normaliser, frozen for the chunk.
+    norm: &'a RunningNorm,
 }
 
 /// Run `len` steps of `env` from its current observation `obs` (updated in
@@ -243,17 +250,20 @@ fn run_chunk<E: Env>(
     env: &mut E,
     obs: &mut Observation,
     len: usize,
-    expert: bool,
-    actor: Option<&FoldedF32>,
-    norm: &RunningNorm,
+    policy: ChunkPolicy<'_>,
+    scratch: &mut Scratch,
     mut rng: Rng,
 ) -> (Vec<Record>, f64) {
-    let mut scratch = Box::new(Scratch::new());
+    let ChunkPolicy {
+        expert,
+        actor,
+        norm,
+    } = policy;
     let mut records = Vec::with_capacity(len);
     let mut actor_s = 0.0f64;
     for _ in 0..len {
         let t0 = Instant::now();
-        let sampled = sample_action(actor, obs, &mut scratch, &mut rng);
+        let sampled = sample_action(actor, obs, scratch, &mut rng);
         actor_s += t0.elapsed().as_secs_f64();
         let (mut step, action, by_expert) = match expert.then(|| env.step_expert()).flatten() {
             Some((step, action)) => (step, action, true),
@@ -290,6 +300,8 @@ pub struct Trainer<E: Env> {
     observations: Vec<Observation>,
     episode_return: Vec<f32>,
     episode_length: Vec<usize>,
+    /// Each env worker's actor working memory (kept across chunks).
+    scratch: Vec<Box<Scratch>>,
     uses_grid: bool,
     iteration: usize,
     env_steps: u64,
@@ -310,6 +322,7 @@ impl<E: Env> Trainer<E> {
             observations: Vec::new(),
             episode_return: vec![0.0; envs.len()],
             episode_length: vec![0; envs.len()],
+            scratch: (0..envs.len()).map(|_| Box::new(Scratch::new())).collect(),
             envs,
             config,
             device,
@@ -518,14 +531,19 @@ impl<E: Env> Trainer<E> {
             }
             let seeds: Vec<u64> = (0..n).map(|_| self.rng.next_u64()).collect();
             let t0 = Instant::now();
-            let actor_ref = actor.as_deref();
+            let policy = ChunkPolicy {
+                expert,
+                actor: actor.as_deref(),
+                norm: &norm,
+            };
             let chunks: Vec<(Vec<Record>, f64)> = self
                 .envs
                 .par_iter_mut()
                 .zip(self.observations.par_iter_mut())
+                .zip(self.scratch.par_iter_mut())
                 .zip(seeds.into_par_iter())
-                .map(|((env, obs), seed)| {
-                    run_chunk(env, obs, len, expert, actor_ref, &norm, Rng::new(seed))
+                .map(|(((env, obs), scratch), seed)| {
+                    run_chunk(env, obs, len, policy, scratch, Rng::new(seed))
                 })
                 .collect();
             t_env += t0.elapsed().as_secs_f64();
