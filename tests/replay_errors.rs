@@ -117,6 +117,57 @@ fn host_gives_typed_errors() {
     );
 }
 
+/// A replay with a valid header CRC claiming `frame_count` frames, followed
+/// by one real frame.
+fn claimed_frames_replay(frame_count: u32) -> Vec<u8> {
+    let cam = Camera::pinhole(128, 96, 100.0, 100.0, 64.0, 48.0);
+    let mut data = firmware_sim::replay::MAGIC.to_vec();
+    data.extend_from_slice(&firmware_sim::replay::VERSION.to_le_bytes());
+    let mut buf = vec![0u8; 128 * 96 + 256];
+    let header = ReplayHeader {
+        camera: CameraRecord::from(&cam),
+        frame_count,
+    };
+    let n = encode_record(&header, &mut buf).unwrap();
+    data.extend_from_slice(&buf[..n]);
+    let px = vec![100u8; 128 * 96];
+    let f = Frame {
+        index: 0,
+        timestamp: 0.0,
+        gt_pose: None,
+        pixels: &px,
+    };
+    let n = encode_record(&f, &mut buf).unwrap();
+    data.extend_from_slice(&buf[..n]);
+    data
+}
+
+#[test]
+fn header_frame_count_beyond_the_data_is_refused_before_allocating() {
+    // 4,294,967,295 frames claimed: the host loop used to size its output
+    // buffers from that (412 GB) and abort
+    let err = firmware_sim::host::run_host(&claimed_frames_replay(u32::MAX), &blob(), Config::default())
+        .err();
+    assert_eq!(
+        err,
+        Some(Error::FrameCount {
+            claimed: u32::MAX,
+            max: 1
+        })
+    );
+    assert!(err.unwrap().to_string().contains("4294967295"));
+    // one frame on file, two claimed: a plain truncation, found while reading
+    assert_eq!(
+        firmware_sim::host::run_host(&claimed_frames_replay(2), &blob(), Config::default()).err(),
+        Some(Error::FrameCount {
+            claimed: 2,
+            max: 1
+        })
+    );
+    assert_eq!(host_read(&claimed_frames_replay(2)), Err(Error::Truncated { record: 2 }));
+    assert_eq!(host_read(&claimed_frames_replay(1)), Ok(1));
+}
+
 #[test]
 fn firmware_gives_the_same_typed_errors() {
     let Some(elf) = common::firmware_elf() else {

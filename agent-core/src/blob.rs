@@ -21,9 +21,11 @@
 //!
 //! Decoding checks, in order: magic ([`Error::BadMagic`]), version
 //! ([`Error::UnsupportedVersion`]), declared length vs slice
-//! ([`Error::Truncated`]), CRC ([`Error::CrcMismatch`]), header encoding
+//! ([`Error::Truncated`]), CRC ([`Error::CrcMismatch`]), nothing after the
+//! CRC ([`Error::TrailingBytes`]), header encoding
 //! ([`Error::Malformed`]), dimensions ([`Error::DimensionMismatch`]),
-//! quantisation kind ([`Error::WrongQuantisation`]), header values
+//! quantisation kind ([`Error::WrongQuantisation`]), header values and the
+//! grid table against `vo_core::GRID_CELL_SIZES`
 //! ([`Error::NonFinite`] / [`Error::InvalidValue`]), tensor lengths and
 //! trailing bytes ([`Error::Malformed`]), tensor values
 //! ([`Error::NonFinite`] / [`Error::InvalidValue`]). On error the target
@@ -75,7 +77,9 @@ pub fn read_header(bytes: &[u8]) -> Result<Header, Error> {
     Ok(header)
 }
 
-/// Checks the preamble and CRC and returns the payload.
+/// Checks the preamble and CRC and returns the payload. Nothing may follow
+/// the CRC ([`Error::TrailingBytes`]): a blob is one exact byte string, so
+/// whatever is appended to it cannot ride along into an export.
 pub(crate) fn payload(bytes: &[u8]) -> Result<&[u8], Error> {
     let magic_got = bytes.get(..MAGIC.len().min(bytes.len())).unwrap_or(&[]);
     if magic_got != &MAGIC[..magic_got.len()] {
@@ -95,7 +99,25 @@ pub(crate) fn payload(bytes: &[u8]) -> Result<&[u8], Error> {
     if u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) != crc32(payload) {
         return Err(Error::CrcMismatch);
     }
+    if bytes.len() != end.saturating_add(TRAILER_LEN) {
+        return Err(Error::TrailingBytes);
+    }
     Ok(payload)
+}
+
+/// The grid head's cell sizes must be sizes the VO accepts
+/// (`vo_core::GRID_CELL_SIZES`): a blob that passes its checks must not fail
+/// later, mid-run, when its first grid decision reaches the VO.
+fn check_grid_table(header: &Header) -> Result<(), Error> {
+    if header
+        .grid_cell_px
+        .iter()
+        .all(|g| vo_core::GRID_CELL_SIZES.contains(g))
+    {
+        Ok(())
+    } else {
+        Err(Error::InvalidValue)
+    }
 }
 
 /// Sequential tensor reader over a payload.
@@ -115,6 +137,7 @@ impl<'a> Reader<'a> {
             return Err(Error::WrongQuantisation);
         }
         header.validate()?;
+        check_grid_table(&header)?;
         Ok((header, Reader { rest }))
     }
 
@@ -178,6 +201,7 @@ pub(crate) struct Writer<'a> {
 impl<'a> Writer<'a> {
     /// Starts a blob: reserves the preamble and writes the header.
     pub(crate) fn start(out: &'a mut [u8], header: &Header) -> Result<Self, Error> {
+        check_grid_table(header)?;
         let mut w = Writer {
             out,
             pos: PREAMBLE_LEN,

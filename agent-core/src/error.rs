@@ -11,6 +11,8 @@ pub enum Error {
     Truncated,
     /// The CRC32 stored after the payload differs from the payload's CRC32.
     CrcMismatch,
+    /// Bytes follow the CRC32 (a blob is exactly preamble, payload, CRC).
+    TrailingBytes,
     /// The payload passed its CRC but cannot be decoded (bad header encoding,
     /// a tensor length that disagrees with the header, trailing bytes).
     Malformed,
@@ -22,7 +24,7 @@ pub enum Error {
     /// A weight, scale or normaliser value is NaN or infinite.
     NonFinite,
     /// A finite value is out of its domain (negative variance, non-positive
-    /// epsilon or scale, zero grid cell size).
+    /// epsilon or scale, a grid cell size the VO does not accept).
     InvalidValue,
     /// A caller-provided slice (parameter tensor or output buffer) has the
     /// wrong length or is too small.
@@ -38,6 +40,7 @@ impl core::fmt::Display for Error {
             Error::UnsupportedVersion(v) => write!(f, "unsupported blob format version {v}"),
             Error::Truncated => f.write_str("blob truncated"),
             Error::CrcMismatch => f.write_str("blob CRC32 mismatch"),
+            Error::TrailingBytes => f.write_str("bytes after the blob's CRC32"),
             Error::Malformed => f.write_str("malformed blob payload"),
             Error::DimensionMismatch => {
                 f.write_str("blob dimensions differ from the compiled capacities")

@@ -194,6 +194,39 @@ fn invalid_values() {
 }
 
 #[test]
+fn bytes_after_the_crc_are_refused() {
+    big_stack(|| {
+        let (_, b) = blob(12);
+        for extra in [&[0u8][..], b"garbage after the blob"] {
+            let mut long = b.clone();
+            long.extend_from_slice(extra);
+            assert_eq!(decode(&long).err(), Some(Error::TrailingBytes));
+            assert_eq!(read_header(&long).err(), Some(Error::TrailingBytes));
+        }
+        assert!(decode(&b).is_ok());
+    });
+}
+
+#[test]
+fn grid_sizes_the_vo_refuses_are_refused_by_the_blob_checks() {
+    big_stack(|| {
+        let (m, b) = blob(13);
+        // 127 px is no VO grid size: it must fail here, not mid-run
+        let mut h = m.header;
+        h.grid_cell_px[4] = 127;
+        assert_eq!(
+            decode(&with_header(&b, &h)).err(),
+            Some(Error::InvalidValue)
+        );
+        let mut out = vec![0u8; F32_BLOB_MAX_LEN];
+        assert_eq!(
+            encode_f32(&m.params(), &h, &mut out).err(),
+            Some(Error::InvalidValue)
+        );
+    });
+}
+
+#[test]
 fn malformed_payloads() {
     big_stack(|| {
         let (_, b) = blob(10);

@@ -53,9 +53,37 @@ pub enum Error {
         /// Index found.
         found: u32,
     },
-    /// The header's calibration is unusable (zero size, non-finite or
-    /// non-positive focal length).
-    InvalidCamera,
+    /// The header's calibration is unusable (see
+    /// [`crate::replay::camera_fault`] for the bounds).
+    InvalidCamera {
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// The header claims more frames than the data can hold (or than the
+    /// host loop accepts); checked before any buffer is sized from it.
+    FrameCount {
+        /// Frames the header claims.
+        claimed: u32,
+        /// Most frames possible.
+        max: u32,
+    },
+    /// Bytes after the last frame the header announces (a header frame
+    /// count smaller than the frames present, or garbage at the end).
+    TrailingBytes {
+        /// Record index where the extra data starts.
+        record: u32,
+    },
+    /// A frame's timestamp is not finite or not greater than the previous one.
+    Timestamp {
+        /// Frame index.
+        frame: u32,
+    },
+    /// A frame's ground-truth pose has a non-finite value or a quaternion
+    /// whose norm is not 1.
+    GroundTruth {
+        /// Frame index.
+        frame: u32,
+    },
     /// The host file system or the semihosting channel failed.
     Io,
     /// The agent weight blob was rejected by agent-core.
@@ -90,7 +118,25 @@ impl core::fmt::Display for Error {
             Error::FrameOrder { expected, found } => {
                 write!(f, "frame index {found} out of order, expected {expected}")
             }
-            Error::InvalidCamera => f.write_str("invalid calibration in replay header"),
+            Error::InvalidCamera { reason } => {
+                write!(f, "invalid calibration in replay header: {reason}")
+            }
+            Error::FrameCount { claimed, max } => write!(
+                f,
+                "header claims {claimed} frames, at most {max} possible"
+            ),
+            Error::TrailingBytes { record } => write!(
+                f,
+                "unexpected data from record {record} on (after the header's frame count)"
+            ),
+            Error::Timestamp { frame } => write!(
+                f,
+                "frame {frame}: timestamp not finite or not increasing"
+            ),
+            Error::GroundTruth { frame } => write!(
+                f,
+                "frame {frame}: ground-truth pose not finite or quaternion not unit"
+            ),
             Error::Io => f.write_str("I/O error"),
             Error::Blob(e) => write!(f, "agent weight blob rejected: {e}"),
             Error::Vo(e) => write!(f, "VO error: {e}"),

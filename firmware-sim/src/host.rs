@@ -124,11 +124,22 @@ pub struct HostFirmware<'r> {
 }
 
 impl<'r> HostFirmware<'r> {
-    /// Open the replay, load the blob and allocate everything.
+    /// Open the replay, load the blob and allocate everything. The output
+    /// buffers are sized from the header's frame count only once it is
+    /// known to fit the replay's length ([`Error::FrameCount`] otherwise),
+    /// so a corrupt count cannot ask for gigabytes.
     pub fn start(replay: &'r [u8], blob: &[u8], config: Config) -> Result<Self, Error> {
         let reader = ReplayReader::open(SliceSource::new(replay))?;
+        let header = *reader.header();
+        let max = header.max_frames_in(replay.len());
+        if header.frame_count > max {
+            return Err(Error::FrameCount {
+                claimed: header.frame_count,
+                max,
+            });
+        }
         let model = HostModel::load(blob)?;
-        let n = reader.header().frame_count as usize;
+        let n = header.frame_count as usize;
         Ok(Self {
             reader,
             model,

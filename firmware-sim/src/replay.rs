@@ -30,6 +30,53 @@ pub const RECORD_OVERHEAD: usize = 8;
 pub const FRAME_PAYLOAD_OVERHEAD: usize = 5 + 8 + 1 + 7 * 8 + 5;
 /// Upper bound on the header payload.
 pub const HEADER_PAYLOAD_MAX: usize = 128;
+/// Lower bound on the postcard bytes of a frame payload besides its pixels
+/// (index varint, timestamp, pose tag, slice length varint): with the frame
+/// size it bounds how many frames a file of a given length can hold.
+pub const FRAME_PAYLOAD_MIN_OVERHEAD: usize = 1 + 8 + 1 + 1;
+/// Largest frame side a replay may declare (pixels).
+pub const MAX_SIDE: u32 = 8192;
+/// Largest focal length a replay may declare (pixels): beyond it the camera
+/// sees a field of view under a hundredth of a degree, a corrupt value.
+pub const MAX_FOCAL_PX: f64 = 1e5;
+/// Largest magnitude of a distortion coefficient: real lenses are within
+/// about 2 (fisheye and the TUM k3 = 1.16 included); 1e10 is corruption.
+pub const MAX_DISTORTION_COEFF: f64 = 10.0;
+/// Ground-truth quaternions must have `|norm - 1|` at most this (the writer
+/// stores unit quaternions to about 1e-16).
+pub const GT_QUATERNION_TOLERANCE: f64 = 1e-6;
+
+/// Why `camera` is unusable as a replay's calibration, or `None`: zero or
+/// over-large size ([`MAX_SIDE`]), a non-finite value, a focal length
+/// outside `(0, MAX_FOCAL_PX]`, a principal point more than one image size
+/// outside the image, a distortion coefficient beyond
+/// [`MAX_DISTORTION_COEFF`]. Used by the reader, the writer and the host's
+/// dataset readers, so every tool agrees on what a sane camera is.
+pub fn camera_fault(c: &Camera) -> Option<&'static str> {
+    let coeffs: &[f64] = match &c.distortion {
+        Distortion::None => &[],
+        Distortion::RadTan { k1, k2, p1, p2, k3 } => &[*k1, *k2, *p1, *p2, *k3],
+        Distortion::Equidistant { k1, k2, k3, k4 } => &[*k1, *k2, *k3, *k4],
+    };
+    let (w, h) = (f64::from(c.width), f64::from(c.height));
+    if c.width == 0 || c.height == 0 {
+        Some("zero frame size")
+    } else if c.width > MAX_SIDE || c.height > MAX_SIDE {
+        Some("frame side above 8192 pixels")
+    } else if ![c.fx, c.fy, c.cx, c.cy].iter().all(|v| v.is_finite())
+        || !coeffs.iter().all(|v| v.is_finite())
+    {
+        Some("non-finite value")
+    } else if !(c.fx > 0.0 && c.fy > 0.0 && c.fx <= MAX_FOCAL_PX && c.fy <= MAX_FOCAL_PX) {
+        Some("focal length not in (0, 1e5] pixels")
+    } else if !(c.cx >= -w && c.cx <= 2.0 * w && c.cy >= -h && c.cy <= 2.0 * h) {
+        Some("principal point more than one image size outside the image")
+    } else if coeffs.iter().any(|k| k.abs() > MAX_DISTORTION_COEFF) {
+        Some("distortion coefficient beyond +-10")
+    } else {
+        None
+    }
+}
 
 /// Lens distortion as stored in a replay (mirrors [`vo_core::Distortion`]).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -87,23 +134,10 @@ impl From<&Camera> for CameraRecord {
 }
 
 impl CameraRecord {
-    /// The `vo_core` camera; [`Error::InvalidCamera`] for a zero size, a
-    /// non-finite value or a non-positive focal length.
+    /// The `vo_core` camera; [`Error::InvalidCamera`] when
+    /// [`camera_fault`] finds it unusable.
     pub fn camera(&self) -> Result<Camera, Error> {
         let [fx, fy, cx, cy] = self.intrinsics;
-        let coeffs: &[f64] = match &self.distortion {
-            DistortionRecord::None => &[],
-            DistortionRecord::RadTan(k) | DistortionRecord::Equidistant(k) => k,
-            DistortionRecord::RadTan5(k) => k,
-        };
-        let finite = self
-            .intrinsics
-            .iter()
-            .chain(coeffs.iter())
-            .all(|v| v.is_finite());
-        if self.width == 0 || self.height == 0 || !finite || fx <= 0.0 || fy <= 0.0 {
-            return Err(Error::InvalidCamera);
-        }
         let distortion = match self.distortion {
             DistortionRecord::None => Distortion::None,
             DistortionRecord::RadTan([k1, k2, p1, p2]) => Distortion::RadTan {
@@ -120,7 +154,7 @@ impl CameraRecord {
                 Distortion::Equidistant { k1, k2, k3, k4 }
             }
         };
-        Ok(Camera {
+        let camera = Camera {
             width: self.width,
             height: self.height,
             fx,
@@ -128,7 +162,11 @@ impl CameraRecord {
             cx,
             cy,
             distortion,
-        })
+        };
+        match camera_fault(&camera) {
+            Some(reason) => Err(Error::InvalidCamera { reason }),
+            None => Ok(camera),
+        }
     }
 }
 
@@ -153,6 +191,16 @@ impl ReplayHeader {
             .saturating_add(FRAME_PAYLOAD_OVERHEAD)
             .saturating_add(RECORD_OVERHEAD)
     }
+
+    /// Most frames of this size that `bytes` bytes of frame records can
+    /// hold: what a reader holding the whole file checks the header's frame
+    /// count against before sizing anything from it.
+    pub fn max_frames_in(&self, bytes: usize) -> u32 {
+        let per_frame = (self.frame_pixels() as usize)
+            .saturating_add(FRAME_PAYLOAD_MIN_OVERHEAD)
+            .saturating_add(RECORD_OVERHEAD);
+        u32::try_from(bytes / per_frame).unwrap_or(u32::MAX)
+    }
 }
 
 /// One frame record; `pixels` borrows the reader's buffer.
@@ -170,6 +218,26 @@ pub struct Frame<'a> {
 }
 
 impl Frame<'_> {
+    /// Check the values a CRC cannot vouch for: a finite timestamp greater
+    /// than `previous` (the last frame's, if any), and a ground-truth pose
+    /// of finite values with a unit quaternion
+    /// ([`GT_QUATERNION_TOLERANCE`]).
+    pub fn check(&self, previous: Option<f64>) -> Result<(), Error> {
+        let t = self.timestamp;
+        if !t.is_finite() || previous.is_some_and(|p| !(t > p)) {
+            return Err(Error::Timestamp { frame: self.index });
+        }
+        if let Some(p) = &self.gt_pose {
+            let norm2 = p[3] * p[3] + p[4] * p[4] + p[5] * p[5] + p[6] * p[6];
+            // |n - 1| <= tol  <=>  |n^2 - 1| <= ~2 tol (for small tol)
+            let unit = (norm2 - 1.0).abs() <= 2.0 * GT_QUATERNION_TOLERANCE;
+            if !(p.iter().all(|v| v.is_finite()) && unit) {
+                return Err(Error::GroundTruth { frame: self.index });
+            }
+        }
+        Ok(())
+    }
+
     /// The ground-truth pose, if recorded and a valid rotation.
     pub fn gt_se3(&self) -> Option<Se3> {
         let p = self.gt_pose?;
@@ -183,6 +251,13 @@ pub trait ByteSource {
     /// Fill `buf` completely; `Ok(false)` if the source ended first (what
     /// was read is then unspecified), `Err` on a device error.
     fn read_exact(&mut self, buf: &mut [u8]) -> Result<bool, Error>;
+
+    /// True when the source has no bytes left (consumes one byte when it
+    /// has: only called once the reader expects the end).
+    fn at_end(&mut self) -> Result<bool, Error> {
+        let mut probe = [0u8; 1];
+        Ok(!self.read_exact(&mut probe)?)
+    }
 }
 
 /// A [`ByteSource`] over a byte slice (a replay in memory or flash).
@@ -211,6 +286,19 @@ impl ByteSource for SliceSource<'_> {
                 Ok(false)
             }
         }
+    }
+
+    fn at_end(&mut self) -> Result<bool, Error> {
+        Ok(self.data.is_empty())
+    }
+}
+
+/// Decode a whole record payload: postcard for `T` with no byte left over
+/// (a payload longer than its value is malformed, not padding).
+fn decode_exact<'b, T: Deserialize<'b>>(payload: &'b [u8], record: u32) -> Result<T, Error> {
+    match postcard::take_from_bytes::<T>(payload) {
+        Ok((value, [])) => Ok(value),
+        _ => Err(Error::Malformed { record }),
     }
 }
 
@@ -245,6 +333,10 @@ pub struct ReplayReader<S> {
     src: S,
     header: ReplayHeader,
     next: u32,
+    /// Timestamp of the last frame read (they must increase).
+    last_timestamp: Option<f64>,
+    /// Set once the reader has failed or checked the end of the data.
+    done: bool,
 }
 
 impl<S: ByteSource> ReplayReader<S> {
@@ -264,13 +356,14 @@ impl<S: ByteSource> ReplayReader<S> {
         let mut buf = [0u8; HEADER_PAYLOAD_MAX];
         let len = read_record(&mut src, &mut buf, 0)?;
         let payload = buf.get(..len).ok_or(Error::Malformed { record: 0 })?;
-        let header: ReplayHeader =
-            postcard::from_bytes(payload).map_err(|_| Error::Malformed { record: 0 })?;
+        let header: ReplayHeader = decode_exact(payload, 0)?;
         header.camera.camera()?;
         Ok(Self {
             src,
             header,
             next: 0,
+            last_timestamp: None,
+            done: false,
         })
     }
 
@@ -286,9 +379,20 @@ impl<S: ByteSource> ReplayReader<S> {
 
     /// The next frame, decoded into `buf` (at least
     /// [`ReplayHeader::frame_record_capacity`] bytes for any frame to fit);
-    /// `Ok(None)` after the header's frame count.
+    /// `Ok(None)` after the header's frame count, once: data after the last
+    /// frame is an [`Error::TrailingBytes`] then. Each frame is checked with
+    /// [`Frame::check`].
     pub fn next_frame<'b>(&mut self, buf: &'b mut [u8]) -> Result<Option<Frame<'b>>, Error> {
+        if self.done {
+            return Ok(None);
+        }
         if self.next >= self.header.frame_count {
+            self.done = true;
+            if !self.src.at_end()? {
+                return Err(Error::TrailingBytes {
+                    record: self.header.frame_count.saturating_add(1),
+                });
+            }
             return Ok(None);
         }
         let index = self.next;
@@ -296,11 +400,10 @@ impl<S: ByteSource> ReplayReader<S> {
         let expected = self.header.frame_pixels();
         // any failure leaves the stream mid-record: poison the reader so it
         // stops for good instead of misparsing what follows
-        self.next = self.header.frame_count;
+        self.done = true;
         let len = read_record(&mut self.src, buf, record)?;
         let payload = buf.get(..len).ok_or(Error::Malformed { record })?;
-        let frame: Frame<'b> =
-            postcard::from_bytes(payload).map_err(|_| Error::Malformed { record })?;
+        let frame: Frame<'b> = decode_exact(payload, record)?;
         if frame.index != index {
             return Err(Error::FrameOrder {
                 expected: index,
@@ -314,7 +417,10 @@ impl<S: ByteSource> ReplayReader<S> {
                 found: u32::try_from(frame.pixels.len()).unwrap_or(u32::MAX),
             });
         }
+        frame.check(self.last_timestamp)?;
+        self.last_timestamp = Some(frame.timestamp);
         self.next = index + 1;
+        self.done = false;
         Ok(Some(frame))
     }
 }
@@ -350,6 +456,7 @@ mod writer {
         header: ReplayHeader,
         written: u32,
         buf: std::vec::Vec<u8>,
+        last_timestamp: Option<f64>,
     }
 
     fn io(_: std::io::Error) -> Error {
@@ -375,10 +482,12 @@ mod writer {
                 header,
                 written: 0,
                 buf,
+                last_timestamp: None,
             })
         }
 
-        /// Append the next frame.
+        /// Append the next frame; refuses what the reader would refuse
+        /// (wrong size, one frame too many, [`Frame::check`]).
         pub fn write_frame(
             &mut self,
             timestamp: f64,
@@ -405,8 +514,10 @@ mod writer {
                 gt_pose: gt_pose.map(Se3::to_array7),
                 pixels,
             };
+            frame.check(self.last_timestamp)?;
             let n = encode_record(&frame, &mut self.buf)?;
             self.out.write_all(&self.buf[..n]).map_err(io)?;
+            self.last_timestamp = Some(timestamp);
             self.written += 1;
             Ok(())
         }
@@ -581,10 +692,162 @@ mod tests {
         ));
     }
 
+    /// A replay of `header` then `frames`, each a record with a valid CRC.
+    fn assemble<T: Serialize>(header: &ReplayHeader, frames: &[T]) -> std::vec::Vec<u8> {
+        let mut data = MAGIC.to_vec();
+        data.extend_from_slice(&VERSION.to_le_bytes());
+        let mut buf = [0u8; 512];
+        let n = encode_record(header, &mut buf).unwrap();
+        data.extend_from_slice(&buf[..n]);
+        for f in frames {
+            let n = encode_record(f, &mut buf).unwrap();
+            data.extend_from_slice(&buf[..n]);
+        }
+        data
+    }
+
+    fn header(frame_count: u32) -> ReplayHeader {
+        ReplayHeader {
+            camera: CameraRecord::from(&camera()),
+            frame_count,
+        }
+    }
+
+    fn frame(index: u32, timestamp: f64, gt_pose: Option<[f64; 7]>, px: &[u8]) -> Frame<'_> {
+        Frame {
+            index,
+            timestamp,
+            gt_pose,
+            pixels: px,
+        }
+    }
+
+    #[test]
+    fn trailing_bytes_after_the_last_frame_are_an_error() {
+        let mut data = replay(2);
+        data.extend_from_slice(b"junk");
+        assert_eq!(read_all(&data), Err(Error::TrailingBytes { record: 3 }));
+        let mut data = replay(2);
+        data.push(0);
+        assert_eq!(read_all(&data), Err(Error::TrailingBytes { record: 3 }));
+    }
+
+    #[test]
+    fn header_frame_count_below_the_frames_present_is_an_error() {
+        // three frames on file, the header says two: the third must not be
+        // dropped without a word
+        let px: std::vec::Vec<_> = (0..3).map(pixels).collect();
+        let frames: std::vec::Vec<_> = (0..3)
+            .map(|i| frame(i, i as f64, None, &px[i as usize]))
+            .collect();
+        let data = assemble(&header(2), &frames);
+        assert_eq!(read_all(&data), Err(Error::TrailingBytes { record: 3 }));
+        assert_eq!(read_all(&assemble(&header(3), &frames)), Ok(3));
+    }
+
+    #[test]
+    fn extra_bytes_inside_a_record_are_malformed() {
+        // a frame payload with one byte more than its value, valid CRC
+        let px = pixels(0);
+        let mut payload = postcard::to_allocvec(&frame(0, 0.0, None, &px)).unwrap();
+        payload.push(0xAA);
+        let mut data = assemble::<Frame>(&header(1), &[]);
+        data.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+        data.extend_from_slice(&payload);
+        data.extend_from_slice(&crc32(&payload).to_le_bytes());
+        assert_eq!(read_all(&data), Err(Error::Malformed { record: 1 }));
+        // the same for the header record
+        let mut hp = postcard::to_allocvec(&header(0)).unwrap();
+        hp.push(0);
+        let mut data = MAGIC.to_vec();
+        data.extend_from_slice(&VERSION.to_le_bytes());
+        data.extend_from_slice(&(hp.len() as u32).to_le_bytes());
+        data.extend_from_slice(&hp);
+        data.extend_from_slice(&crc32(&hp).to_le_bytes());
+        assert_eq!(read_all(&data).err(), Some(Error::Malformed { record: 0 }));
+    }
+
+    #[test]
+    fn nan_and_decreasing_timestamps_are_rejected() {
+        let (a, b) = (pixels(0), pixels(1));
+        for (t0, t1) in [(0.0, f64::NAN), (1.0, 0.5), (1.0, 1.0), (f64::INFINITY, 2.0)] {
+            let bad = if t0.is_finite() { 1 } else { 0 };
+            let data = assemble(&header(2), &[frame(0, t0, None, &a), frame(1, t1, None, &b)]);
+            assert_eq!(
+                read_all(&data),
+                Err(Error::Timestamp { frame: bad }),
+                "{t0} {t1}"
+            );
+            let mut w = ReplayWriter::new(std::vec::Vec::new(), &camera(), 2).unwrap();
+            let r = w
+                .write_frame(t0, None, &a)
+                .and_then(|()| w.write_frame(t1, None, &b));
+            assert_eq!(r, Err(Error::Timestamp { frame: bad }), "writer, {t0} {t1}");
+        }
+    }
+
+    #[test]
+    fn non_unit_or_non_finite_ground_truth_is_rejected() {
+        let px = pixels(0);
+        for pose in [
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            [0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 1.0],
+        ] {
+            let data = assemble(&header(1), &[frame(0, 0.0, Some(pose), &px)]);
+            assert_eq!(read_all(&data), Err(Error::GroundTruth { frame: 0 }), "{pose:?}");
+        }
+        let unit = [1.0, 2.0, 3.0, 0.0, 0.6, 0.0, 0.8];
+        let data = assemble(&header(1), &[frame(0, 0.0, Some(unit), &px)]);
+        assert_eq!(read_all(&data), Ok(1));
+    }
+
+    #[test]
+    fn absurd_calibrations_are_rejected() {
+        let mut c = camera();
+        c.fx = 1e300;
+        let r = ReplayWriter::new(std::vec::Vec::new(), &c, 1).unwrap_err();
+        assert!(matches!(r, Error::InvalidCamera { .. }), "{r:?}");
+        let mut c = camera();
+        c.distortion = Distortion::RadTan {
+            k1: 1e10,
+            k2: 0.0,
+            p1: 0.0,
+            p2: 0.0,
+            k3: 0.0,
+        };
+        // on file (the writer refuses it too)
+        let h = ReplayHeader {
+            camera: CameraRecord::from(&c),
+            frame_count: 0,
+        };
+        assert_eq!(
+            read_all(&assemble::<Frame>(&h, &[])),
+            Err(Error::InvalidCamera {
+                reason: "distortion coefficient beyond +-10"
+            })
+        );
+        for (fx, cx, w) in [(0.0, 3.5, 8), (7.0, 1e9, 8), (7.0, 3.5, 100_000)] {
+            let mut c = camera();
+            (c.fx, c.cx, c.width) = (fx, cx, w);
+            assert!(camera_fault(&c).is_some(), "{c:?}");
+        }
+        assert_eq!(camera_fault(&camera()), None);
+    }
+
+    #[test]
+    fn max_frames_in_bounds_the_frame_count() {
+        let data = replay(4);
+        let r = ReplayReader::open(SliceSource::new(&data)).unwrap();
+        assert!(r.header().max_frames_in(data.len()) >= 4);
+        assert!(r.header().max_frames_in(data.len()) < 8);
+    }
+
     #[test]
     fn k3_distortion_round_trips() {
         // TUM freiburg1 (k3 = 1.1633): the 5-coefficient record
-        let mut c = Camera::pinhole(8, 6, 517.3, 516.5, 318.6, 255.3);
+        let mut c = Camera::pinhole(8, 6, 6.5, 6.5, 3.98, 3.19);
         c.distortion = Distortion::RadTan {
             k1: 0.2624,
             k2: -0.9531,
@@ -614,7 +877,9 @@ mod tests {
         c.fx = f64::NAN;
         assert_eq!(
             ReplayWriter::new(std::vec::Vec::new(), &c, 1).unwrap_err(),
-            Error::InvalidCamera
+            Error::InvalidCamera {
+                reason: "non-finite value"
+            }
         );
     }
 }

@@ -121,8 +121,9 @@ pub enum Error {
         /// Height found.
         height: u32,
     },
-    /// Camera parameters that `vo_core::Camera::validate` rejects.
-    #[error("{}: invalid camera parameters: {msg}", path.display())]
+    /// Camera parameters that `vo_core::Camera::validate` or
+    /// `firmware_sim::replay::camera_fault` rejects.
+    #[error("{}: invalid camera: {msg}", path.display())]
     InvalidCamera {
         /// The calibration file (or sequence directory).
         path: PathBuf,
@@ -136,6 +137,43 @@ pub enum Error {
         path: PathBuf,
         /// What was looked for.
         msg: String,
+    },
+    /// An image sequence whose frame numbers (file names) skip one: every
+    /// later frame would get the wrong time and pose.
+    #[error("{}: frame {missing} is missing (the images jump from {before} to {after})", path.display())]
+    FrameGap {
+        /// The image directory.
+        path: PathBuf,
+        /// The first missing frame number.
+        missing: usize,
+        /// The file name before the gap.
+        before: String,
+        /// The file name after the gap.
+        after: String,
+    },
+    /// A trajectory whose positions do not determine an alignment (all the
+    /// same point, or a spread too small for the numbers to mean anything).
+    #[error("degenerate alignment: {0}")]
+    DegenerateAlignment(String),
+    /// A size or count (from a header, a configuration or a flag) above the
+    /// limit this program accepts; checked before anything is allocated.
+    #[error("{what} is {value}, the limit is {limit}")]
+    Limit {
+        /// The flag, key or header field, e.g. `--resize`, `ppo.n_envs`.
+        what: String,
+        /// The value given.
+        value: u64,
+        /// The largest value accepted.
+        limit: u64,
+    },
+    /// An agent weight blob was rejected.
+    #[error("{}: agent weight blob: {source}", path.display())]
+    Blob {
+        /// The blob file.
+        path: PathBuf,
+        /// The agent-core error.
+        #[source]
+        source: agent_core::Error,
     },
     /// A frame index past the end of a sequence.
     #[error("frame {index} out of range (sequence has {len} frames)")]

@@ -345,8 +345,39 @@ pub struct AlignedPair {
     pub transform: Sim3,
 }
 
+/// Positions whose RMS distance from their centroid is at most this times
+/// `max(1, |centroid|)` do not determine an alignment: all the same point up
+/// to rounding, where Umeyama would return an arbitrary rotation and a scale
+/// of rounding noise.
+pub const MIN_ALIGNMENT_SPREAD: f64 = 1e-9;
+
+/// [`Error::DegenerateAlignment`] when the positions of `poses` (`what`:
+/// which trajectory) are all one point ([`MIN_ALIGNMENT_SPREAD`]).
+pub fn check_alignment_spread(poses: &[Se3], what: &str) -> Result<()> {
+    let n = poses.len().max(1) as f64;
+    let centroid = poses
+        .iter()
+        .fold(vo_core::Vec3::zeros(), |a, p| a + p.translation)
+        / n;
+    let rms = (poses
+        .iter()
+        .map(|p| (p.translation - centroid).norm_squared())
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    if rms > MIN_ALIGNMENT_SPREAD * centroid.norm().max(1.0) {
+        return Ok(());
+    }
+    Err(Error::DegenerateAlignment(format!(
+        "the {} associated {what} positions are all the same point (spread {rms:.3e} m): \
+         no rotation or scale can be fitted; use --align none to compare without alignment",
+        poses.len()
+    )))
+}
+
 /// Associate and align (the first two steps of [`evaluate`]; also used by
-/// the plot).
+/// the plot). An alignment from positions that are all one point is an
+/// [`Error::DegenerateAlignment`], never a scale and ATE that look valid.
 pub fn associate_and_align(
     gt: &Trajectory,
     est: &Trajectory,
@@ -366,6 +397,10 @@ pub fn associate_and_align(
     }
     let reference: Vec<Se3> = assoc.reference.iter().map(|&i| gt.poses[i]).collect();
     let raw: Vec<Se3> = assoc.estimate.iter().map(|&i| est.poses[i]).collect();
+    if alignment != Alignment::None {
+        check_alignment_spread(&raw, "estimated")?;
+        check_alignment_spread(&reference, "ground-truth")?;
+    }
     let transform = alignment_transform(&reference, &raw, alignment)?;
     let estimate = raw.iter().map(|p| transform.transform_pose(p)).collect();
     let stamps = assoc.reference.iter().map(|&i| gt.stamps[i]).collect();

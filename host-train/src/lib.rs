@@ -8,6 +8,7 @@
 #![forbid(unsafe_code)]
 
 pub mod agent_policy;
+pub mod atomic_file;
 pub mod cli;
 pub mod dataset;
 pub mod error;

@@ -197,7 +197,7 @@ impl Trajectory {
     /// Write a TUM trajectory file.
     pub fn write_tum(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_tum_string()).map_err(|e| Error::io(path, e))
+        crate::atomic_file::write_atomic(path, self.to_tum_string().as_bytes())
     }
 
     /// Read a KITTI pose file; stamps from `times` (one per line, same count)
@@ -253,16 +253,20 @@ impl Trajectory {
     /// `times.txt` with [`write_times`] if they matter).
     pub fn write_kitti(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_kitti_string()).map_err(|e| Error::io(path, e))
+        crate::atomic_file::write_atomic(path, self.to_kitti_string().as_bytes())
     }
 
     /// Read a EuRoC ground-truth CSV (`t[ns], p xyz, q wxyz, ...`).
     pub fn read_euroc_csv(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = read_to_string(path)?;
+        Self::parse_euroc_csv(&read_to_string(path)?, path)
+    }
+
+    /// Parse EuRoC ground-truth CSV text; `path` only names the source in errors.
+    pub fn parse_euroc_csv(text: &str, path: &Path) -> Result<Self> {
         let mut traj = Self::default();
         let mut mono = Monotonic::new();
-        for (line, fields) in data_lines(&text) {
+        for (line, fields) in data_lines(text) {
             if fields.len() < 8 {
                 return Err(Error::ColumnCount {
                     path: path.to_path_buf(),
@@ -289,9 +293,13 @@ impl Trajectory {
 /// Read a `times.txt`: one timestamp (seconds) a line, strictly increasing.
 pub fn read_times(path: impl AsRef<Path>) -> Result<Vec<f64>> {
     let path = path.as_ref();
-    let text = read_to_string(path)?;
+    parse_times(&read_to_string(path)?, path)
+}
+
+/// Parse `times.txt` text; `path` only names the source in errors.
+pub fn parse_times(text: &str, path: &Path) -> Result<Vec<f64>> {
     let mut mono = Monotonic::new();
-    data_lines(&text)
+    data_lines(text)
         .map(|(line, fields)| {
             let v = parse_exact(path, line, &fields, 1)?;
             mono.check(path, line, v[0])?;
@@ -307,7 +315,7 @@ pub fn write_times(path: impl AsRef<Path>, stamps: &[f64]) -> Result<()> {
     for t in stamps {
         let _ = writeln!(s, "{t}");
     }
-    std::fs::write(path, s).map_err(|e| Error::io(path, e))
+    crate::atomic_file::write_atomic(path, s.as_bytes())
 }
 
 /// A rotation from a file's quaternion `(x, y, z, w)`, rejecting non-unit ones.

@@ -128,3 +128,156 @@ fn bad_config_is_reported_with_its_line() {
     assert!(err.contains("train.toml:5:"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A small CartPole `train.toml` in `dir` whose run directory is `dir/run`.
+fn small_config(dir: &Path) -> PathBuf {
+    let config = dir.join("train.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[run]\nout_dir = {:?}\nenv = \"cartpole\"\nvalidate_every = 0\n\n[ppo]\nn_envs = 2\nn_steps = 16\nepochs = 1\nminibatch_size = 16\niterations = 100\n",
+            dir.join("run").to_string_lossy()
+        ),
+    )
+    .unwrap();
+    config
+}
+
+/// `rlvo ARGS` in `cwd`: (success, stderr).
+fn rlvo_in(cwd: &Path, args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_rlvo"))
+        .current_dir(cwd)
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn train(dir: &Path, extra: &[&str]) -> (bool, String) {
+    let config = small_config(dir);
+    let mut args = vec!["train", "--quiet", "--max-iterations", "1", "--config"];
+    args.push(config.to_str().unwrap());
+    args.extend_from_slice(extra);
+    rlvo_in(dir, &args)
+}
+
+#[test]
+fn train_refuses_an_existing_run_without_resume_or_overwrite() {
+    // a second `train` used to truncate metrics.csv at start-up and replace
+    // the checkpoint after one iteration, without a word
+    let dir = scratch("refuse");
+    let run = dir.join("run");
+    assert!(train(&dir, &[]).0);
+    let metrics = std::fs::read(run.join("metrics.jsonl")).unwrap();
+    let ckpt = std::fs::read(run.join("checkpoint.postcard")).unwrap();
+    let (ok, err) = train(&dir, &[]);
+    assert!(!ok);
+    assert!(err.contains("--resume") && err.contains("--overwrite"), "{err}");
+    assert_eq!(std::fs::read(run.join("metrics.jsonl")).unwrap(), metrics);
+    assert_eq!(std::fs::read(run.join("checkpoint.postcard")).unwrap(), ckpt);
+    // --resume continues, --overwrite starts over
+    assert!(train(&dir, &["--resume"]).0);
+    assert_eq!(iterations_logged(&run), [0, 1]);
+    assert!(train(&dir, &["--overwrite"]).0);
+    assert_eq!(iterations_logged(&run), [0]);
+    // --resume without a checkpoint would restart at 0 and drop the metrics
+    std::fs::remove_file(run.join("checkpoint.postcard")).unwrap();
+    let metrics = std::fs::read(run.join("metrics.csv")).unwrap();
+    let (ok, err) = train(&dir, &["--resume"]);
+    assert!(!ok && err.contains("checkpoint.postcard"), "{err}");
+    assert_eq!(std::fs::read(run.join("metrics.csv")).unwrap(), metrics);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn train_refuses_a_config_without_out_dir() {
+    // an empty configuration used to train with defaults into ./runs/train
+    let dir = scratch("noout");
+    let config = dir.join("empty.toml");
+    std::fs::write(&config, "").unwrap();
+    let (ok, err) = rlvo_in(&dir, &["train", "--quiet", "--config", config.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(err.contains("empty.toml") && err.contains("out_dir"), "{err}");
+    assert!(!dir.join("runs").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn huge_n_envs_is_refused_before_allocating() {
+    // n_envs = 1e9 used to ask for 88 GB and abort
+    let dir = scratch("nenvs");
+    let config = dir.join("train.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[run]\nout_dir = {:?}\nenv = \"cartpole\"\n[ppo]\nn_envs = 1000000000\n",
+            dir.join("run").to_string_lossy()
+        ),
+    )
+    .unwrap();
+    let (ok, err) = rlvo_in(&dir, &["train", "--quiet", "--config", config.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(err.contains("n_envs") && err.contains("1024"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn corrupt_checkpoint_is_refused_by_resume_and_export() {
+    // flipped weight bytes used to resume and export into a blob with a
+    // valid CRC
+    let dir = scratch("ckptcrc");
+    let run = dir.join("run");
+    assert!(train(&dir, &[]).0);
+    let path = run.join("checkpoint.postcard");
+    let mut bytes = std::fs::read(&path).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x04;
+    std::fs::write(&path, &bytes).unwrap();
+    let (ok, err) = train(&dir, &["--resume"]);
+    assert!(!ok && err.contains("checksum") && err.contains("checkpoint.postcard"), "{err}");
+    let blob = dir.join("agent.postcard");
+    let (ok, err) = rlvo_in(
+        &dir,
+        &[
+            "export",
+            "--checkpoint",
+            path.to_str().unwrap(),
+            "--out",
+            blob.to_str().unwrap(),
+        ],
+    );
+    assert!(!ok && err.contains("checksum"), "{err}");
+    assert!(!blob.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn resume_with_missing_or_corrupt_metrics_is_refused() {
+    // --resume with metrics.jsonl missing used to cut metrics.csv to its header
+    let dir = scratch("metricscrc");
+    let run = dir.join("run");
+    assert!(train(&dir, &[]).0);
+    assert!(train(&dir, &["--resume"]).0);
+    let jsonl = run.join("metrics.jsonl");
+    let good = std::fs::read_to_string(&jsonl).unwrap();
+    let csv = std::fs::read(run.join("metrics.csv")).unwrap();
+    std::fs::remove_file(&jsonl).unwrap();
+    let (ok, err) = train(&dir, &["--resume"]);
+    assert!(!ok && err.contains("metrics.jsonl"), "{err}");
+    assert_eq!(std::fs::read(run.join("metrics.csv")).unwrap(), csv);
+    // a changed value in a complete line fails its checksum
+    let first = good.lines().next().unwrap();
+    let at = first.find("\"mean_reward\":").unwrap() + "\"mean_reward\":".len();
+    let mut bad = first.to_string();
+    bad.insert(at, '9');
+    std::fs::write(&jsonl, good.replacen(first, &bad, 1)).unwrap();
+    let (ok, err) = train(&dir, &["--resume"]);
+    assert!(!ok && err.contains("metrics.jsonl:1") && err.contains("checksum"), "{err}");
+    std::fs::write(&jsonl, &good).unwrap();
+    assert!(train(&dir, &["--resume"]).0);
+    assert_eq!(iterations_logged(&run), [0, 1, 2]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

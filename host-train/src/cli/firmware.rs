@@ -11,13 +11,18 @@ use vo_core::Config;
 
 use crate::error::{Error, Result};
 
+/// Most frames `--synthetic` renders (320x240 each, held in memory: about
+/// 77 MB and a few minutes of host loop at the limit).
+pub const MAX_SYNTHETIC_FRAMES: u32 = 1000;
+
 /// Arguments of `rlvo firmware`.
 #[derive(Args, Debug)]
 pub struct FirmwareArgs {
     /// Replay file (from `rlvo record`).
     #[arg(long, conflicts_with = "synthetic")]
     pub replay: Option<PathBuf>,
-    /// Use the built-in synthetic wall replay of N frames at 320x240 instead.
+    /// Use the built-in synthetic wall replay of N frames at 320x240 instead
+    /// (at most 1000).
     #[arg(long, value_name = "N")]
     pub synthetic: Option<u32>,
     /// Agent weight blob (f32 or int8, from its header; e.g.
@@ -36,8 +41,8 @@ pub struct FirmwareArgs {
     pub save_inputs: Option<PathBuf>,
 }
 
-fn write(path: &PathBuf, bytes: &[u8]) -> Result<()> {
-    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+fn write(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
+    crate::atomic_file::write_atomic(path, bytes)
 }
 
 fn replay_error(path: impl Into<PathBuf>) -> impl FnOnce(firmware_sim::Error) -> Error {
@@ -45,10 +50,29 @@ fn replay_error(path: impl Into<PathBuf>) -> impl FnOnce(firmware_sim::Error) ->
     move |source| Error::Replay { path, source }
 }
 
+/// A host-loop error, blamed on the input it comes from: the blob for a
+/// rejected blob, the replay for everything else.
+fn run_error(replay: PathBuf, blob: PathBuf) -> impl FnOnce(firmware_sim::Error) -> Error {
+    move |source| match source {
+        firmware_sim::Error::Blob(source) => Error::Blob { path: blob, source },
+        source => Error::Replay {
+            path: replay,
+            source,
+        },
+    }
+}
+
 /// Run the host loop and print its report.
 pub fn run(args: &FirmwareArgs) -> Result<()> {
     let replay = match (&args.replay, args.synthetic) {
         (Some(p), _) => std::fs::read(p).map_err(|e| Error::io(p, e))?,
+        (None, Some(n)) if n > MAX_SYNTHETIC_FRAMES => {
+            return Err(Error::Limit {
+                what: "--synthetic".into(),
+                value: n.into(),
+                limit: MAX_SYNTHETIC_FRAMES.into(),
+            })
+        }
         (None, Some(n)) => synthetic_wall_replay(320, 240, n).map_err(replay_error("synthetic"))?,
         (None, None) => {
             return Err(Error::InvalidArgument(
@@ -71,12 +95,14 @@ pub fn run(args: &FirmwareArgs) -> Result<()> {
         write(&dir.join("policy.blob"), &blob)?;
     }
     let source = args.replay.clone().unwrap_or_else(|| "synthetic".into());
+    let blob_source = args.blob.clone().unwrap_or_else(|| "random policy".into());
     let kind = match firmware_sim::firmware::blob_quantisation(&blob) {
         Ok(agent_core::Quantisation::Int8) => "int8",
         Ok(agent_core::Quantisation::F32) => "f32",
         Err(_) => "invalid",
     };
-    let run = run_host(&replay, &blob, Config::default()).map_err(replay_error(source))?;
+    let run =
+        run_host(&replay, &blob, Config::default()).map_err(run_error(source, blob_source))?;
     let cam = run.header.camera;
     println!(
         "replay: {}x{}, {} frames; blob {} bytes ({kind})",

@@ -1,7 +1,12 @@
 //! `rlvo record`: turn a dataset sequence into a compact replay file for the
 //! firmware (`firmware_sim::replay`), optionally resized and shortened.
+//!
+//! Only frame sizes the firmware runs are recorded ([`FIRMWARE_MIN_SIDE`] to
+//! [`FIRMWARE_MAX_WIDTH`] x [`FIRMWARE_MAX_HEIGHT`]), checked before any
+//! frame is read; the replay is written to a temporary file and renamed
+//! over `--out` only once every frame is in, so a bad image half-way leaves
+//! an existing replay untouched.
 
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
@@ -9,8 +14,31 @@ use firmware_sim::replay::ReplayWriter;
 use indicatif::{ProgressBar, ProgressStyle};
 use vo_core::Camera;
 
+use crate::atomic_file::AtomicFile;
 use crate::dataset::{Format, GrayImage, Sequence};
 use crate::error::{Error, Result};
+
+/// Smallest frame side the firmware's VO runs (`vo_core::pyramid::MIN_SIDE`).
+pub const FIRMWARE_MIN_SIDE: u32 = vo_core::pyramid::MIN_SIDE as u32;
+/// Widest frame of the firmware's static frame buffer.
+pub const FIRMWARE_MAX_WIDTH: u32 = firmware_sim::firmware::MAX_WIDTH as u32;
+/// Tallest frame of the firmware's static frame buffer.
+pub const FIRMWARE_MAX_HEIGHT: u32 = firmware_sim::firmware::MAX_HEIGHT as u32;
+
+/// `Err` naming `what` (the flag or the dataset) unless `w x h` is a size
+/// the firmware runs.
+pub fn check_firmware_size(w: u32, h: u32, what: &str) -> Result<()> {
+    let ok = (FIRMWARE_MIN_SIDE..=FIRMWARE_MAX_WIDTH).contains(&w)
+        && (FIRMWARE_MIN_SIDE..=FIRMWARE_MAX_HEIGHT).contains(&h);
+    if ok {
+        return Ok(());
+    }
+    Err(Error::InvalidArgument(format!(
+        "{what}: {w}x{h} frames cannot run on the firmware, which takes \
+         {FIRMWARE_MIN_SIDE}..={FIRMWARE_MAX_WIDTH} x {FIRMWARE_MIN_SIDE}..={FIRMWARE_MAX_HEIGHT} \
+         pixels (give --resize W H within those bounds)"
+    )))
+}
 
 /// Arguments of `rlvo record`.
 #[derive(Args, Debug)]
@@ -116,26 +144,38 @@ pub fn record(args: &RecordArgs) -> Result<RecordSummary> {
     }
     let native = *seq.camera();
     let (camera, size) = match args.resize.as_deref() {
-        None => (native, None),
-        Some(&[w, h]) if w > 0 && h > 0 => (native.resized(w, h), Some((w, h))),
+        None => {
+            let what = format!("{} (no --resize)", args.dataset.display());
+            check_firmware_size(native.width, native.height, &what)?;
+            (native, None)
+        }
+        Some(&[w, h]) => {
+            check_firmware_size(w, h, &format!("--resize {w} {h}"))?;
+            (native.resized(w, h), Some((w, h)))
+        }
         Some(other) => {
             return Err(Error::InvalidArgument(format!(
-                "--resize needs two positive numbers, got {other:?}"
+                "--resize needs two numbers, got {other:?}"
             )))
         }
     };
-    let file = std::fs::File::create(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let count = u32::try_from(count).map_err(|_| Error::Limit {
+        what: "--frames".into(),
+        value: count as u64,
+        limit: u64::from(u32::MAX),
+    })?;
     let replay_err = |path: &Path, source: firmware_sim::Error| Error::Replay {
         path: path.to_path_buf(),
         source,
     };
-    let mut writer = ReplayWriter::new(BufWriter::new(file), &camera, count as u32)
-        .map_err(|e| replay_err(&args.out, e))?;
+    let file = AtomicFile::create(&args.out)?;
+    let mut writer =
+        ReplayWriter::new(file, &camera, count).map_err(|e| replay_err(&args.out, e))?;
     let bar = ProgressBar::new(count as u64).with_style(
         ProgressStyle::with_template("recording {bar:40} {pos}/{len} frames {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    for i in start..start + count {
+    for i in start..start + count as usize {
         let img = seq.image(i)?;
         let img = match size {
             Some((w, h)) => resize_area(&img, w, h),
@@ -148,12 +188,16 @@ pub fn record(args: &RecordArgs) -> Result<RecordSummary> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    writer.finish().map_err(|e| replay_err(&args.out, e))?;
+    // only a complete replay replaces `--out`
+    writer
+        .finish()
+        .map_err(|e| replay_err(&args.out, e))?
+        .commit()?;
     let bytes = std::fs::metadata(&args.out)
         .map_err(|e| Error::io(&args.out, e))?
         .len();
     Ok(RecordSummary {
-        frames: count as u32,
+        frames: count,
         camera,
         bytes,
     })

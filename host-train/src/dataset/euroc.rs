@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use vo_core::{Camera, Distortion, Se3};
 
 use super::yaml::FlatYaml;
-use super::{associate_ground_truth, read_image_list, Format, Sequence};
+use super::{associate_ground_truth, check_images, read_image_list, Format, Sequence};
 use crate::error::{Error, Result};
 use crate::textfile::{parse_ns, read_to_string};
 use crate::trajectory::{checked_matrix3x4, Trajectory};
@@ -27,7 +27,15 @@ pub(super) fn mav0_dir(path: &Path) -> Option<PathBuf> {
 
 /// The camera and `T_BS` of a `sensor.yaml`.
 pub(crate) fn read_sensor_yaml(path: &Path) -> Result<(Camera, Se3)> {
-    let y = FlatYaml::parse(&read_to_string(path)?);
+    parse_sensor_yaml(&read_to_string(path)?, path)
+}
+
+/// [`read_sensor_yaml`] on text in memory. Without `distortion_model` the
+/// camera is undistorted only when the file gives no
+/// `distortion_coefficients` either: coefficients without a model to read
+/// them by are an error, not silently dropped.
+pub(crate) fn parse_sensor_yaml(text: &str, path: &Path) -> Result<(Camera, Se3)> {
+    let y = FlatYaml::parse(text);
     let t = y.numbers_n(path, "T_BS", Some("data"), 16)?;
     let mut m = [0.0; 12];
     m.copy_from_slice(&t[..12]);
@@ -76,6 +84,13 @@ pub(crate) fn read_sensor_yaml(path: &Path) -> Result<(Camera, Se3)> {
                 ))
             }
         }
+    } else if y.has("distortion_coefficients") {
+        return Err(Error::malformed(
+            path,
+            y.line_of("distortion_coefficients"),
+            "`distortion_coefficients` without `distortion_model` (radial-tangential, \
+             equidistant or none): the coefficients cannot be interpreted",
+        ));
     } else {
         Distortion::None
     };
@@ -107,6 +122,9 @@ pub(super) fn open(path: &Path) -> Result<Sequence> {
     let (camera, t_bs) = read_sensor_yaml(&cam_dir.join("sensor.yaml"))?;
     let (stamps, images) =
         read_image_list(&cam_dir.join("data.csv"), &cam_dir.join("data"), parse_ns)?;
+    // every listed image exists and has the calibrated size, before any
+    // frame is processed
+    check_images(&images, (camera.width, camera.height))?;
     let ground_truth = associate_ground_truth(
         &mav0.join("state_groundtruth_estimate0/data.csv"),
         |p| Trajectory::read_euroc_csv(p),

@@ -148,6 +148,64 @@ impl GrayImage {
     }
 }
 
+/// The size all of `images` share, from their headers (no full decode):
+/// the most common one, so that an odd image is reported under its own
+/// name ([`Error::ImageSize`]) rather than every other image under theirs;
+/// a missing or unreadable image is reported here too, before any frame is
+/// processed.
+pub(crate) fn common_image_size(images: &[PathBuf]) -> Result<(u32, u32)> {
+    let sizes = images
+        .iter()
+        .map(|p| image_size(p))
+        .collect::<Result<Vec<_>>>()?;
+    let mut counts: Vec<((u32, u32), usize)> = Vec::new();
+    for s in &sizes {
+        match counts.iter_mut().find(|(c, _)| c == s) {
+            Some((_, n)) => *n += 1,
+            None => counts.push((*s, 1)),
+        }
+    }
+    // the first size among the most common (ties: the earliest seen)
+    let common = counts
+        .iter()
+        .fold(None::<((u32, u32), usize)>, |best, &(s, n)| match best {
+            Some((_, bn)) if bn >= n => best,
+            _ => Some((s, n)),
+        })
+        .map(|(s, _)| s)
+        .ok_or_else(|| Error::Empty {
+            path: PathBuf::from("<no images>"),
+        })?;
+    check_image_sizes(images, &sizes, common)?;
+    Ok(common)
+}
+
+/// [`Error::ImageSize`] for the first of `images` (with header sizes
+/// `sizes`) that is not `expected`.
+fn check_image_sizes(images: &[PathBuf], sizes: &[(u32, u32)], expected: (u32, u32)) -> Result<()> {
+    match images.iter().zip(sizes).find(|(_, s)| **s != expected) {
+        Some((p, &(width, height))) => Err(Error::ImageSize {
+            path: p.clone(),
+            expected_width: expected.0,
+            expected_height: expected.1,
+            width,
+            height,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Every one of `images` exists, is an image and is `w x h` (from the
+/// headers): what a calibration file states, checked before any frame is
+/// processed.
+pub(crate) fn check_images(images: &[PathBuf], (w, h): (u32, u32)) -> Result<()> {
+    let sizes = images
+        .iter()
+        .map(|p| image_size(p))
+        .collect::<Result<Vec<_>>>()?;
+    check_image_sizes(images, &sizes, (w, h))
+}
+
 /// Width and height of an image file from its header (no full decode).
 pub(crate) fn image_size(path: &Path) -> Result<(u32, u32)> {
     if !path.is_file() {
@@ -234,10 +292,17 @@ impl Sequence {
                 stamp: stamps[i + 1],
             });
         }
-        camera.validate().map_err(|e| Error::InvalidCamera {
-            path: root.to_path_buf(),
-            msg: e.to_string(),
-        })?;
+        let fault = camera
+            .validate()
+            .err()
+            .map(|_| "rejected by the VO")
+            .or_else(|| firmware_sim::replay::camera_fault(&camera));
+        if let Some(reason) = fault {
+            return Err(Error::InvalidCamera {
+                path: root.to_path_buf(),
+                msg: format!("{reason} ({camera:?})"),
+            });
+        }
         let name = sequence_name(root);
         Ok(Self {
             name,
@@ -378,11 +443,20 @@ pub(crate) fn read_image_list(
     image_dir: &Path,
     parse_stamp: fn(&Path, usize, &str) -> Result<f64>,
 ) -> Result<(Vec<f64>, Vec<PathBuf>)> {
-    let text = read_to_string(list)?;
+    parse_image_list(&read_to_string(list)?, list, image_dir, parse_stamp)
+}
+
+/// [`read_image_list`] on text in memory.
+fn parse_image_list(
+    text: &str,
+    list: &Path,
+    image_dir: &Path,
+    parse_stamp: fn(&Path, usize, &str) -> Result<f64>,
+) -> Result<(Vec<f64>, Vec<PathBuf>)> {
     let mut stamps = Vec::new();
     let mut images = Vec::new();
     let mut mono = Monotonic::new();
-    for (line, fields) in data_lines(&text) {
+    for (line, fields) in data_lines(text) {
         let [stamp, file] = fields[..] else {
             return Err(Error::ColumnCount {
                 path: list.to_path_buf(),
@@ -433,6 +507,49 @@ pub(crate) fn sorted_images(dir: &Path, ext: &str) -> Result<Vec<PathBuf>> {
     }
     v.sort();
     Ok(v)
+}
+
+/// The dataset readers' text parsers on text in memory (`path` only names
+/// the source in errors): what [`Sequence::open`] reads from the files,
+/// for tools that hold the text already and for the fuzz targets.
+pub mod text {
+    use std::path::{Path, PathBuf};
+
+    use vo_core::{Camera, Se3};
+
+    use super::{euroc, kitti, parse_image_list, tum};
+    use crate::error::Result;
+    use crate::textfile::{parse_f64, parse_ns};
+
+    /// A EuRoC `cam0/data.csv`: nanosecond stamps (as seconds) and image
+    /// paths under `image_dir`.
+    pub fn euroc_image_list(
+        text: &str,
+        path: &Path,
+        image_dir: &Path,
+    ) -> Result<(Vec<f64>, Vec<PathBuf>)> {
+        parse_image_list(text, path, image_dir, parse_ns)
+    }
+
+    /// A TUM RGB-D `rgb.txt`: stamps in seconds and image paths under `dir`.
+    pub fn tum_image_list(text: &str, path: &Path, dir: &Path) -> Result<(Vec<f64>, Vec<PathBuf>)> {
+        parse_image_list(text, path, dir, parse_f64)
+    }
+
+    /// A EuRoC `sensor.yaml`: the camera and `T_BS`.
+    pub fn euroc_sensor_yaml(text: &str, path: &Path) -> Result<(Camera, Se3)> {
+        euroc::parse_sensor_yaml(text, path)
+    }
+
+    /// `fx, fy, cx, cy` of a KITTI `calib.txt` (its `P0:` line).
+    pub fn kitti_calib(text: &str, path: &Path) -> Result<[f64; 4]> {
+        kitti::parse_calib_p0(text, path)
+    }
+
+    /// A TUM `calibration.txt` for frames of `size`.
+    pub fn tum_calibration(text: &str, path: &Path, size: (u32, u32)) -> Result<Camera> {
+        tum::parse_calibration(text, path, size)
+    }
 }
 
 #[cfg(test)]

@@ -388,19 +388,38 @@ fn wrong_size_and_missing_images_are_typed_errors() {
     grey(0, W + 1, H)
         .write_png(&seq_dir.join("image_0/000003.png"))
         .unwrap();
-    fs::write(seq_dir.join("image_0/000004.png"), b"not a png").unwrap();
-    let seq = Sequence::open(&seq_dir, None).unwrap();
-    let e = seq.image(3).unwrap_err();
+    // found when the sequence is opened, under the odd image's own name
+    let e = Sequence::open(&seq_dir, None).unwrap_err();
     assert!(
         matches!(e, Error::ImageSize { width, expected_width, .. } if width == W + 1 && expected_width == W),
         "{e:?}"
     );
+    assert!(e.to_string().contains("000003.png"), "{e}");
+    grey(3, W, H)
+        .write_png(&seq_dir.join("image_0/000003.png"))
+        .unwrap();
+    fs::write(seq_dir.join("image_0/000004.png"), b"not a png").unwrap();
+    let e = Sequence::open(&seq_dir, None).unwrap_err();
+    assert!(matches!(e, Error::ImageDecode { .. }), "{e:?}");
+    assert!(e.to_string().contains("000004.png"), "{e}");
+    grey(4, W, H)
+        .write_png(&seq_dir.join("image_0/000004.png"))
+        .unwrap();
+    let seq = Sequence::open(&seq_dir, None).unwrap();
+    // an image replaced after opening is still caught when decoded
+    grey(0, W + 1, H)
+        .write_png(&seq_dir.join("image_0/000003.png"))
+        .unwrap();
+    let e = seq.image(3).unwrap_err();
+    assert!(matches!(e, Error::ImageSize { .. }), "{e:?}");
     assert!(e.to_string().contains("000003.png"));
-    assert!(matches!(seq.image(4), Err(Error::ImageDecode { .. })));
     assert!(matches!(
         seq.image(6),
         Err(Error::FrameOutOfRange { index: 6, len: 6 })
     ));
+    grey(3, W, H)
+        .write_png(&seq_dir.join("image_0/000003.png"))
+        .unwrap();
     fs::remove_file(seq_dir.join("image_0/000005.png")).unwrap();
     fs::write(seq_dir.join("times.txt"), "0\n0.1\n0.1\n0.3\n0.4\n").unwrap();
     let e = Sequence::open(&seq_dir, None).unwrap_err();
@@ -635,4 +654,125 @@ fn reads_tum_fr1_with_k3_distortion() {
             ..
         })
     ));
+}
+
+// ------------------------------------------------------ frames matched by name
+
+#[test]
+fn kitti_image_missing_in_the_middle_is_a_frame_gap() {
+    // frames used to be matched to times and poses by list position: with
+    // 000002.png gone, every later frame got its predecessor's time and pose
+    let dir = TempDir::new("ds_kitti_gap");
+    let seq_dir = kitti_fixture(dir.path());
+    fs::remove_file(seq_dir.join("image_0/000002.png")).unwrap();
+    let e = Sequence::open(&seq_dir, None).unwrap_err();
+    assert!(
+        matches!(&e, Error::FrameGap { missing: 2, before, after, .. }
+            if before == "000001.png" && after == "000003.png"),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("image_0"), "{e}");
+}
+
+#[test]
+fn kitti_slice_takes_times_and_poses_by_file_name() {
+    // a slice that starts at frame 2 gets the times and poses of frames 2..
+    let dir = TempDir::new("ds_kitti_slice");
+    let seq_dir = kitti_fixture(dir.path());
+    for i in 0..2 {
+        fs::remove_file(seq_dir.join(format!("image_0/{i:06}.png"))).unwrap();
+    }
+    let seq = Sequence::open(&seq_dir, None).unwrap();
+    assert_eq!(seq.len(), 4);
+    assert_eq!(seq.timestamp(0), Some(0.2));
+    for i in 0..4 {
+        assert!(close(&seq.ground_truth(i).unwrap(), &pose(i + 2), 1e-12));
+    }
+    // a file name that is no frame number
+    fs::write(seq_dir.join("image_0/left.png"), b"x").unwrap();
+    let e = Sequence::open(&seq_dir, None).unwrap_err();
+    assert!(e.to_string().contains("left.png"), "{e}");
+    fs::remove_file(seq_dir.join("image_0/left.png")).unwrap();
+    // times.txt too short for the last frame: named with the frame
+    write_times(seq_dir.join("times.txt"), &[0.0, 0.1, 0.2, 0.3, 0.4]).unwrap();
+    let e = Sequence::open(&seq_dir, None).unwrap_err();
+    assert!(
+        matches!(e, Error::LengthMismatch { expected: 6, found: 5, .. }),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("000005.png"), "{e}");
+}
+
+#[test]
+fn kitti_odd_first_image_is_reported_under_its_own_name() {
+    // the size used to come from the first image alone, so a wrong-size
+    // first image made the next (correct) one the culprit
+    let dir = TempDir::new("ds_kitti_first");
+    let seq_dir = kitti_fixture(dir.path());
+    grey(0, W, H + 2)
+        .write_png(&seq_dir.join("image_0/000000.png"))
+        .unwrap();
+    let e = Sequence::open(&seq_dir, None).unwrap_err();
+    assert!(
+        matches!(e, Error::ImageSize { height, expected_height, .. } if height == H + 2 && expected_height == H),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("000000.png"), "{e}");
+}
+
+#[test]
+fn euroc_listed_image_missing_is_an_error_at_open() {
+    let dir = TempDir::new("ds_euroc_gap");
+    euroc_fixture(dir.path());
+    let data = dir.path().join("mav0/cam0/data");
+    let mut names: Vec<_> = fs::read_dir(&data)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    names.sort();
+    fs::remove_file(&names[2]).unwrap();
+    let e = Sequence::open(dir.path(), None).unwrap_err();
+    assert!(matches!(e, Error::Io { .. }), "{e:?}");
+    let name = names[2].file_name().unwrap().to_string_lossy().into_owned();
+    assert!(e.to_string().contains(&name), "{e}");
+}
+
+#[test]
+fn euroc_coefficients_without_distortion_model_are_an_error() {
+    // they used to be dropped without a word
+    let dir = TempDir::new("ds_euroc_nomodel");
+    euroc_fixture(dir.path());
+    let y = dir.path().join("mav0/cam0/sensor.yaml");
+    let text = fs::read_to_string(&y).unwrap();
+    let no_model = text.replace("distortion_model: radial-tangential\n", "");
+    assert_ne!(no_model, text);
+    fs::write(&y, &no_model).unwrap();
+    let e = Sequence::open(dir.path(), None).unwrap_err();
+    assert!(matches!(e, Error::Malformed { .. }), "{e:?}");
+    let msg = e.to_string();
+    assert!(msg.contains("sensor.yaml") && msg.contains("distortion_model"), "{msg}");
+    // neither model nor coefficients: an undistorted camera
+    let none: String = no_model
+        .lines()
+        .filter(|l| !l.starts_with("distortion_coefficients"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    fs::write(&y, none).unwrap();
+    let seq = Sequence::open(dir.path(), None).unwrap();
+    assert_eq!(seq.camera().distortion, Distortion::None);
+}
+
+#[test]
+fn absurd_calibration_is_an_error_naming_the_directory() {
+    let dir = TempDir::new("ds_kitti_fx");
+    let seq_dir = kitti_fixture(dir.path());
+    write(
+        &seq_dir.join("calib.txt"),
+        "P0: 1e300 0 1.55e+01 0 0 3.1e+01 1.15e+01 0 0 0 1 0\n",
+    );
+    let e = Sequence::open(&seq_dir, None).unwrap_err();
+    assert!(matches!(e, Error::InvalidCamera { .. }), "{e:?}");
+    let msg = e.to_string();
+    assert!(msg.contains("05") && msg.contains("focal length"), "{msg}");
+    assert!(!msg.contains("invalid camera parameters: invalid camera parameters"));
 }

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use vo_core::{Camera, Distortion};
 
-use super::{associate_ground_truth, image_size, read_image_list, Format, Sequence};
+use super::{associate_ground_truth, common_image_size, read_image_list, Format, Sequence};
 use crate::error::{Error, Result};
 use crate::textfile::{data_lines, parse_f64, read_to_string};
 use crate::trajectory::Trajectory;
@@ -82,9 +82,13 @@ fn freiburg_of(path: &Path) -> u8 {
 }
 
 /// Intrinsics from a `calibration.txt` (first data line); size from `(w, h)`.
-fn read_calibration(path: &Path, (w, h): (u32, u32)) -> Result<Camera> {
-    let text = read_to_string(path)?;
-    let (line, fields) = data_lines(&text)
+fn read_calibration(path: &Path, size: (u32, u32)) -> Result<Camera> {
+    parse_calibration(&read_to_string(path)?, path, size)
+}
+
+/// [`read_calibration`] on text in memory.
+pub(super) fn parse_calibration(text: &str, path: &Path, (w, h): (u32, u32)) -> Result<Camera> {
+    let (line, fields) = data_lines(text)
         .next()
         .ok_or_else(|| Error::Empty { path: path.into() })?;
     if ![4, 8, 9].contains(&fields.len()) {
@@ -109,10 +113,10 @@ fn read_calibration(path: &Path, (w, h): (u32, u32)) -> Result<Camera> {
 pub(super) fn open(path: &Path) -> Result<Sequence> {
     let rgb = path.join("rgb.txt");
     let (stamps, images) = read_image_list(&rgb, path, parse_f64)?;
-    let first = images
-        .first()
-        .ok_or_else(|| Error::Empty { path: rgb.clone() })?;
-    let size = image_size(first)?;
+    if images.is_empty() {
+        return Err(Error::Empty { path: rgb });
+    }
+    let size = common_image_size(&images)?;
     let calib = path.join("calibration.txt");
     let camera = if calib.is_file() {
         read_calibration(&calib, size)?

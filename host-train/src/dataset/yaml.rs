@@ -66,6 +66,14 @@ impl FlatYaml {
         Ok(e.value.trim_matches(|c| c == '"' || c == '\'').to_string())
     }
 
+    /// The 1-based line of `key` (0 when absent).
+    pub(crate) fn line_of(&self, key: &str) -> usize {
+        self.entries
+            .iter()
+            .find(|e| e.key == key)
+            .map_or(0, |e| e.line)
+    }
+
     /// True when `key` is present.
     pub(crate) fn has(&self, key: &str) -> bool {
         self.entries.iter().any(|e| e.key == key)

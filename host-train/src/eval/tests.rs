@@ -485,3 +485,38 @@ const EVO_RPE5_SIM3: [f64; 7] = [
     0.11260217575117605,
     0.11731684986457433,
 ];
+
+#[test]
+fn degenerate_alignment_is_an_error_not_a_score() {
+    // all estimate poses identical (a VO that never moved): Umeyama used to
+    // return a scale and an ATE from rounding noise
+    let gt = traj(&[0.0, 0.1, 0.2, 0.3, 0.4]);
+    let mut est = gt.clone();
+    for p in &mut est.poses {
+        *p = Se3::new(So3::identity(), Vec3::new(0.3, -1.7, 2.9));
+    }
+    for alignment in [Alignment::Sim3, Alignment::Se3] {
+        let config = EvalConfig {
+            alignment,
+            ..EvalConfig::default()
+        };
+        let e = evaluate(&gt, &est, &config).unwrap_err();
+        assert!(matches!(e, Error::DegenerateAlignment(_)), "{e:?}");
+        assert!(e.to_string().contains("estimated"), "{e}");
+    }
+    // the same for a ground truth that never moves
+    let e = evaluate(&est, &gt, &EvalConfig::default()).unwrap_err();
+    assert!(e.to_string().contains("ground-truth"), "{e}");
+    // without alignment the comparison is still meaningful
+    let config = EvalConfig {
+        alignment: Alignment::None,
+        ..EvalConfig::default()
+    };
+    assert!(evaluate(&gt, &est, &config).is_ok());
+    // a real (tiny) motion is not degenerate
+    let mut small = gt.clone();
+    for (i, p) in small.poses.iter_mut().enumerate() {
+        p.translation = Vec3::new(1e-4 * i as f64, 0.0, 0.0);
+    }
+    assert!(evaluate(&gt, &small, &EvalConfig::default()).is_ok());
+}

@@ -1,5 +1,14 @@
 //! Per-iteration training metrics: CSV and JSONL logs (resumable: a resumed
 //! run drops the rows of iterations it will redo) and a training-curve PNG.
+//!
+//! Every `metrics.jsonl` line carries the CRC-32 of the rest of its JSON
+//! object (`"crc32":"xxxxxxxx"`, last key), verified when a resumed run
+//! reads the history back: a changed value is an error naming the line,
+//! only a torn last line (a crash mid-write) is dropped. `metrics.csv` is
+//! rewritten from the verified history on resume. A resume needs the
+//! history: `metrics.jsonl` missing or ending before the checkpoint's
+//! iteration is an error, never a CSV cut back to its header. Logs written
+//! before the checksum (no line has one) are read unverified.
 
 use std::fs;
 use std::io::Write;
@@ -90,6 +99,39 @@ pub fn csv_row(s: &IterationStats) -> String {
     .join(",")
 }
 
+/// Key of the checksum appended to every JSONL object.
+const CRC_KEY: &str = ",\"crc32\":\"";
+
+/// The JSONL line of `s`: its JSON object with the CRC-32 of that object's
+/// text appended as a last key.
+pub fn jsonl_line(s: &IterationStats) -> String {
+    let body = serde_json::to_string(s).unwrap_or_else(|_| "{}".into());
+    let crc = agent_core::crc32(body.as_bytes());
+    let open = body.strip_suffix('}').unwrap_or(&body);
+    format!("{open}{CRC_KEY}{crc:08x}\"}}")
+}
+
+/// Parse a JSONL line and verify its checksum (`legacy`: lines without one
+/// are accepted).
+fn parse_line(line: &str, legacy: bool) -> std::result::Result<IterationStats, String> {
+    match line.rfind(CRC_KEY) {
+        Some(at) => {
+            let tail = &line[at + CRC_KEY.len()..];
+            let stored = tail
+                .strip_suffix("\"}")
+                .and_then(|hex| u32::from_str_radix(hex, 16).ok())
+                .ok_or("unreadable checksum")?;
+            let body = format!("{}}}", &line[..at]);
+            if agent_core::crc32(body.as_bytes()) != stored {
+                return Err("checksum mismatch: the line was changed or damaged".into());
+            }
+        }
+        None if legacy => {}
+        None => return Err("no checksum".into()),
+    }
+    serde_json::from_str::<IterationStats>(line).map_err(|e| e.to_string())
+}
+
 /// The metrics files of one run directory.
 pub struct MetricsLog {
     csv: PathBuf,
@@ -101,7 +143,8 @@ pub struct MetricsLog {
 impl MetricsLog {
     /// Open the logs in `dir` (`metrics.csv`, `metrics.jsonl`, `curve.png`).
     /// Rows of iterations `>= keep_below` (work a resumed run redoes) are
-    /// dropped; a fresh run passes 0.
+    /// dropped; a fresh run passes 0. A resumed run (`keep_below > 0`) needs
+    /// the verified rows of iterations `0..keep_below`.
     pub fn open(dir: &Path, keep_below: usize) -> Result<MetricsLog> {
         fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let mut log = MetricsLog {
@@ -111,25 +154,40 @@ impl MetricsLog {
             history: Vec::new(),
         };
         if keep_below > 0 {
-            if let Ok(text) = fs::read_to_string(&log.jsonl) {
-                for (n, line) in text.lines().enumerate() {
-                    if line.trim().is_empty() {
-                        continue;
-                    }
+            let text = fs::read_to_string(&log.jsonl).map_err(|e| Error::io(&log.jsonl, e))?;
+            let lines = text.lines().count();
+            let legacy = !text.contains(CRC_KEY);
+            for (n, line) in text.lines().enumerate() {
+                if line.trim().is_empty() {
+                    continue;
+                }
+                match parse_line(line, legacy) {
+                    Ok(s) if s.iteration < keep_below => log.history.push(s),
+                    Ok(_) => {}
                     // A line torn by a crash can only be the last one: skip it.
-                    match serde_json::from_str::<IterationStats>(line) {
-                        Ok(s) if s.iteration < keep_below => log.history.push(s),
-                        Ok(_) => {}
-                        Err(e) if n + 1 < text.lines().count() => {
-                            return Err(Error::Malformed {
-                                path: log.jsonl.clone(),
-                                line: n + 1,
-                                msg: format!("unreadable metrics line: {e}"),
-                            })
-                        }
-                        Err(_) => {}
+                    Err(_) if n + 1 == lines && !text.ends_with('\n') => {}
+                    Err(e) => {
+                        return Err(Error::Malformed {
+                            path: log.jsonl.clone(),
+                            line: n + 1,
+                            msg: format!("metrics line: {e}"),
+                        })
                     }
                 }
+            }
+            let contiguous = log.history.len() == keep_below
+                && log.history.iter().enumerate().all(|(i, s)| s.iteration == i);
+            if !contiguous {
+                return Err(Error::Malformed {
+                    path: log.jsonl.clone(),
+                    line: 0,
+                    msg: format!(
+                        "the checkpoint is at iteration {keep_below}, but the metrics hold \
+                         iterations {:?}: the history is incomplete (restore the file, or \
+                         start over with --overwrite)",
+                        log.history.iter().map(|s| s.iteration).collect::<Vec<_>>()
+                    ),
+                });
             }
         }
         log.rewrite()?;
@@ -143,7 +201,7 @@ impl MetricsLog {
         for s in &self.history {
             csv.push_str(&csv_row(s));
             csv.push('\n');
-            jsonl.push_str(&serde_json::to_string(s).unwrap_or_default());
+            jsonl.push_str(&jsonl_line(s));
             jsonl.push('\n');
         }
         write_atomic(&self.csv, csv.as_bytes())?;
@@ -162,7 +220,7 @@ impl MetricsLog {
     /// Record one iteration (appends to both logs, redraws the curve).
     pub fn record(&mut self, s: &IterationStats) -> Result<()> {
         Self::append(&self.csv, &csv_row(s))?;
-        Self::append(&self.jsonl, &serde_json::to_string(s).unwrap_or_default())?;
+        Self::append(&self.jsonl, &jsonl_line(s))?;
         self.history.push(s.clone());
         self.plot()
     }
