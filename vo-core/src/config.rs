@@ -277,9 +277,9 @@ impl Config {
             && self.klt_top_level <= 3
             && self.klt_iterations > 0
             && self.max_features >= 8
-            && self.max_features as usize <= crate::vo::MAX_FEATURES
+            && self.max_features as usize <= crate::capacity::MAX_FEATURES
             && self.max_keyframes >= 2
-            && self.max_keyframes as usize <= crate::vo::MAX_KEYFRAMES
+            && self.max_keyframes as usize <= crate::capacity::MAX_KEYFRAMES
             && self.huber_px > 0.0
             && self.outlier_px > 0.0
             && self.seed_px_noise > 0.0

@@ -32,6 +32,7 @@ macro_rules! trace {
 
 pub mod bearing;
 pub mod camera;
+pub mod capacity;
 pub mod config;
 pub mod decision;
 pub mod depth_filter;

@@ -1,0 +1,242 @@
+//! Building the first map: ground-truth or two-view initialisation.
+
+use crate::capacity::MAX_FEATURES;
+use crate::config::InitMode;
+use crate::depth_filter::{depth_from_triangulation, Seed};
+use crate::error::Error;
+use crate::geometry::{Se3, Vec3};
+use crate::optimize::reprojection_error;
+use crate::pyramid::{Level, LEVELS};
+use crate::twoview::{two_view_init, TwoViewConfig};
+
+use super::feature::{Feature, Kind};
+use super::state::{median, Keyframe, State};
+
+impl<const K: usize> State<K> {
+    pub(super) fn start_init(&mut self, cur: &[Level; LEVELS], gt: Option<&Se3>, grid_px: u16) {
+        self.reset();
+        self.init_gt = gt.copied().or(Some(Se3::identity()));
+        let dummy = Seed::new(Se3::identity(), Vec3::z(), 1.0, 1.0);
+        self.detect(cur, grid_px, |_, px| {
+            Some(Feature::new(Kind::Init, px, dummy))
+        });
+        self.keyframes.clear();
+        let _ = self.keyframes.push(Keyframe {
+            id: self.next_kf_id,
+            frame: self.frame,
+            pose: Se3::identity(),
+        });
+        self.next_kf_id = self.next_kf_id.wrapping_add(1);
+        for f in self.features.iter_mut() {
+            f.push_obs(self.next_kf_id.wrapping_sub(1), f.px);
+        }
+    }
+
+    pub(super) fn initialise(
+        &mut self,
+        cur: &[Level; LEVELS],
+        prev: Option<&[Level; LEVELS]>,
+        gt: Option<&Se3>,
+        grid_px: u16,
+    ) -> Result<bool, Error> {
+        let own = self.cfg.init == InitMode::TwoView;
+        if !own && gt.is_none() {
+            return Err(Error::MissingGroundTruth);
+        }
+        let Some(prev) = prev else {
+            self.start_init(cur, gt, grid_px);
+            return Ok(false);
+        };
+        if self.features.is_empty() || (!own && self.init_gt.is_none()) {
+            self.start_init(cur, gt, grid_px);
+            return Ok(false);
+        }
+        let klt = self.klt();
+        let top = self.cfg.klt_top_level as usize;
+        let maxr = self.cfg.klt_max_residual;
+        let anchor = self.cfg.klt_anchor_px;
+        self.features.retain_mut(|f| {
+            let pred = f.px;
+            f.track(prev, cur, pred, top, &klt, maxr, anchor).is_some()
+        });
+        self.init_frames += 1;
+        if self.features.len() < self.cfg.init_min_features as usize
+            || self.init_frames > self.cfg.init_max_frames as u32
+        {
+            self.start_init(cur, gt, grid_px);
+            return Ok(false);
+        }
+        let n = self.features.len();
+        for (v, f) in self.vals.iter_mut().zip(self.features.iter()) {
+            *v = (f.px - f.px_ref).norm();
+        }
+        let disparity = median(&mut self.vals[..n]).unwrap_or(0.0);
+        let needed = if own {
+            self.cfg.two_view_min_disparity_px
+        } else {
+            self.cfg.init_min_disparity_px
+        };
+        if disparity < needed {
+            return Ok(false);
+        }
+        let mut ok = [false; MAX_FEATURES];
+        let (t_0k, n_ok) = if own {
+            match self.two_view(n, &mut ok) {
+                Some(r) => r,
+                None => return Ok(false),
+            }
+        } else {
+            let (Some(gt0), Some(gt)) = (self.init_gt, gt) else {
+                return Ok(false);
+            };
+            match self.triangulate_with(&(gt0.inverse() * *gt), n, &mut ok) {
+                Some(r) => r,
+                None => return Ok(false),
+            }
+        };
+        if n_ok < self.cfg.init_min_features as usize {
+            return Ok(false);
+        }
+        let Some(med) = median(&mut self.vals[..n_ok]) else {
+            return Ok(false);
+        };
+        if !(med > 0.0) {
+            return Ok(false);
+        }
+        let s = 1.0 / med;
+        let t_0k = Se3::new(t_0k.rotation, t_0k.translation * s);
+        let kf0 = self.keyframes.first().map(|k| k.id).unwrap_or(0);
+        let kf1 = self.next_kf_id;
+        self.next_kf_id = self.next_kf_id.wrapping_add(1);
+        let mut w = 0usize;
+        for i in 0..n {
+            if !ok[i] {
+                continue;
+            }
+            let Some(mut f) = self.features.get(i).copied() else {
+                continue;
+            };
+            f.kind = Kind::Landmark;
+            f.point = self.pts[i] * s;
+            f.n_obs = 0;
+            f.push_obs(kf0, f.px_ref);
+            f.push_obs(kf1, f.px);
+            f.px_ref = f.px;
+            if let Some(slot) = self.features.get_mut(w) {
+                *slot = f;
+            }
+            w += 1;
+        }
+        self.features.truncate(w);
+        let _ = self.keyframes.push(Keyframe {
+            id: kf1,
+            frame: self.frame,
+            pose: t_0k,
+        });
+        self.pose = t_0k;
+        self.prev_pose = t_0k;
+        self.velocity = Se3::exp(&(t_0k.log() / self.init_frames.max(1) as f64));
+        self.last_landmarks = w as u16;
+        self.finish_keyframe(cur, grid_px);
+        self.init_gt = None;
+        Ok(true)
+    }
+
+    /// Triangulate the initialisation tracks with the relative pose `t_0k`
+    /// (first frame -> current, from ground truth): points in the first
+    /// frame into `pts`, their depths into `vals`, `ok` marks the good ones.
+    pub(super) fn triangulate_with(
+        &mut self,
+        t_0k: &Se3,
+        n: usize,
+        ok: &mut [bool; MAX_FEATURES],
+    ) -> Option<(Se3, usize)> {
+        if !(t_0k.translation.norm() > 1e-9) {
+            return None;
+        }
+        let t_k0 = t_0k.inverse();
+        let mut n_ok = 0usize;
+        for (i, f) in self.features.iter().enumerate().take(n) {
+            let (Some(f0), Some(fk)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
+            else {
+                continue;
+            };
+            let Some(d) = depth_from_triangulation(t_0k, &f0, &fk) else {
+                continue;
+            };
+            let p0 = f0 * d;
+            let parallax = f0.dot(&t_0k.rotation.act(&fk)).clamp(-1.0, 1.0);
+            let err = reprojection_error(&self.cam, &t_k0, &p0, &f.px).unwrap_or(f64::MAX);
+            // the error bound scales with the metric baseline: keep it in pixels
+            if err < 2.0 && libm::acos(parallax) > 0.2f64.to_radians() {
+                if let (Some(p), Some(v), Some(o)) =
+                    (self.pts.get_mut(i), self.vals.get_mut(n_ok), ok.get_mut(i))
+                {
+                    *p = p0;
+                    *v = p0.z;
+                    *o = true;
+                    n_ok += 1;
+                }
+            }
+        }
+        Some((*t_0k, n_ok))
+    }
+
+    /// Own initialisation: essential matrix or homography (GRIC) with RANSAC
+    /// on the initialisation tracks, then triangulation; the same outputs as
+    /// [`Self::triangulate_with`]. `None` while the views do not suffice
+    /// (too little parallax, ambiguous) — the caller waits for more frames.
+    pub(super) fn two_view(
+        &mut self,
+        n: usize,
+        ok: &mut [bool; MAX_FEATURES],
+    ) -> Option<(Se3, usize)> {
+        let mut m = 0usize;
+        for f in self.features.iter().take(n) {
+            let (Some(a), Some(b)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
+            else {
+                return None;
+            };
+            let (Some(sa), Some(sb)) = (self.bear_a.get_mut(m), self.bear_b.get_mut(m)) else {
+                return None;
+            };
+            *sa = a;
+            *sb = b;
+            m += 1;
+        }
+        let cfg = TwoViewConfig::from_pixel_sigma(self.cfg.seed_px_noise, self.cam.fx);
+        let mut mask = [false; MAX_FEATURES];
+        let r = two_view_init(
+            self.bear_a.get(..m)?,
+            self.bear_b.get(..m)?,
+            &cfg,
+            &mut self.rng,
+            mask.get_mut(..m)?,
+            self.pts.get_mut(..m)?,
+        )
+        .ok()?;
+        let mut n_ok = 0usize;
+        for i in 0..m {
+            let (Some(&inl), Some(p)) = (mask.get(i), self.pts.get(i)) else {
+                continue;
+            };
+            if inl && p.z > 0.0 {
+                if let (Some(v), Some(o)) = (self.vals.get_mut(n_ok), ok.get_mut(i)) {
+                    *v = p.z;
+                    *o = true;
+                    n_ok += 1;
+                }
+            }
+        }
+        crate::trace!(
+            "frame {} two-view {:?}: {} of {} triangulated",
+            self.frame,
+            r.model,
+            n_ok,
+            m
+        );
+        Some((r.pose_b_a.inverse(), n_ok))
+    }
+
+    // ------------------------------------------------------------ tracking
+}

@@ -1,0 +1,243 @@
+//! Tracking a frame: KLT of every feature, motion-only pose optimisation,
+//! the depth filters.
+
+use crate::camera::Camera;
+use crate::depth_filter::{Seed, SeedUpdate};
+use crate::geometry::{Se3, Vec2};
+use crate::optimize::{optimize_pose, reprojection_error};
+use crate::pyramid::{Level, LEVELS};
+
+use super::feature::Kind;
+use super::state::State;
+
+/// Pixel distance of `px` from the epipolar line of `seed` in the view
+/// `t_c_w`: the line through the projections of the seed's ray at its
+/// nearest plausible depth and at infinity.
+pub(super) fn epipolar_distance(cam: &Camera, t_c_w: &Se3, seed: &Seed, px: &Vec2) -> Option<f64> {
+    let t_c_r = *t_c_w * seed.t_w_ref;
+    let dir = t_c_r.rotation.act(&seed.bearing);
+    let far = cam.project(&(dir * 1e4 + t_c_r.translation))?;
+    let near_depth = 1.0 / (seed.mu + 3.0 * libm::sqrt(seed.sigma2)).max(1e-6);
+    let mut near = t_c_r.transform(&(seed.bearing * near_depth));
+    if near.z < 1e-3 {
+        // the near end is behind the camera: walk it forward along the ray
+        let s = (1e-3 - near.z) / dir.z.max(1e-9);
+        near += dir * s;
+    }
+    let near = cam.project(&near).unwrap_or(far);
+    let d = far - near;
+    let len = d.norm();
+    if len < 1e-6 {
+        return Some((px - far).norm());
+    }
+    Some(((px - near).x * d.y - (px - near).y * d.x).abs() / len)
+}
+
+impl<const K: usize> State<K> {
+    /// Track the frame; `None` on failure, else whether a keyframe was inserted.
+    /// Track the features into `cur`, optimise the pose, update the depth
+    /// filters; the landmark inliers, or `None` when tracking failed.
+    pub(super) fn track(&mut self, cur: &[Level; LEVELS], prev: &[Level; LEVELS]) -> Option<u16> {
+        let pred = if self.cfg.motion_prior {
+            self.pose * self.velocity
+        } else {
+            self.pose
+        };
+        let t_c_w_pred = pred.inverse();
+        self.report.inliers = 0;
+        self.report.lost = 0;
+        self.report.promoted = 0;
+        self.report.seeds_dropped = 0;
+        let klt = self.klt();
+        let top = self.cfg.klt_top_level as usize;
+        let maxr = self.cfg.klt_max_residual;
+        let anchor = self.cfg.klt_anchor_px;
+        let cam = self.cam;
+        let mut res_sum = 0.0f64;
+        let mut res_n = 0usize;
+        self.features.retain_mut(|f| {
+            let p3 = match f.kind {
+                Kind::Landmark => f.point,
+                Kind::Seed => f.seed.point_world(),
+                Kind::Init => return false,
+            };
+            let pred_px = cam.project(&t_c_w_pred.transform(&p3)).unwrap_or(f.px);
+            if !cam.is_in_image(&pred_px, -20.0) {
+                return false;
+            }
+            f.px_prev = f.px;
+            match f.track(prev, cur, pred_px, top, &klt, maxr, anchor) {
+                Some(r) => {
+                    res_sum += r as f64;
+                    res_n += 1;
+                    true
+                }
+                None => false,
+            }
+        });
+        self.residual = if res_n > 0 {
+            res_sum / res_n as f64
+        } else {
+            0.0
+        };
+        crate::trace!(
+            "frame {} klt kept {} landmarks {} residual {:.2}",
+            self.frame,
+            self.features.len(),
+            self.features
+                .iter()
+                .filter(|f| f.kind == Kind::Landmark)
+                .count(),
+            self.residual
+        );
+        // motion-only pose optimisation on the landmarks
+        let n = self.gather_landmarks();
+        if n < (self.cfg.min_tracked as usize).max(6) {
+            return None;
+        }
+        #[cfg(feature = "trace")]
+        {
+            let mut e: std::vec::Vec<f64> = (0..n)
+                .map(|i| {
+                    reprojection_error(&cam, &t_c_w_pred, &self.pts[i], &self.pxs[i])
+                        .unwrap_or(-1.0)
+                })
+                .collect();
+            e.sort_by(|a, b| a.total_cmp(b));
+            crate::trace!(
+                "  pred errors median {:.2} p10 {:.2} p90 {:.2}",
+                e[n / 2],
+                e[n / 10],
+                e[9 * n / 10]
+            );
+        }
+        let mut t_c_w = self.optimise_gathered(n, &t_c_w_pred)?;
+        let outlier = self.cfg.outlier_px;
+        // Second chance for the outliers: a poor prediction sends KLT into the
+        // wrong minimum on repetitive texture, so track them again from their
+        // projection under the optimised pose, then re-optimise once.
+        let mut retracked = 0usize;
+        for f in self
+            .features
+            .iter_mut()
+            .filter(|f| f.kind == Kind::Landmark)
+        {
+            if reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier) {
+                continue;
+            }
+            let Some(pp) = cam.project(&t_c_w.transform(&f.point)) else {
+                continue;
+            };
+            let (px, patch, has_patch) = (f.px, f.patch, f.has_patch);
+            f.px = f.px_prev;
+            let ok = f.track(prev, cur, pp, top, &klt, maxr, anchor).is_some()
+                && reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier);
+            if ok {
+                retracked += 1;
+            } else {
+                f.px = px;
+                f.patch = patch;
+                f.has_patch = has_patch;
+            }
+        }
+        if retracked > 0 {
+            let m = self.gather_landmarks();
+            if let Some(t) = self.optimise_gathered(m, &t_c_w) {
+                t_c_w = t;
+            }
+        }
+        crate::trace!("  re-tracked {} outliers", retracked);
+        self.features.retain(|f| {
+            f.kind != Kind::Landmark
+                || reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier)
+        });
+        let inliers = self
+            .features
+            .iter()
+            .filter(|f| f.kind == Kind::Landmark)
+            .count() as u16;
+        let lost = self.last_landmarks.saturating_sub(inliers);
+        self.report.inliers = inliers;
+        self.report.lost = lost;
+        if inliers < self.cfg.min_tracked || lost > self.cfg.max_lost {
+            return None;
+        }
+        self.prev_pose = self.pose;
+        self.pose = t_c_w.inverse();
+        self.velocity = self.prev_pose.inverse() * self.pose;
+        if self.residual_ref <= 0.0 {
+            self.residual_ref = self.residual;
+        }
+        // depth filter
+        let pose = self.pose;
+        let px_angle = self.px_angle;
+        let ratio = self.cfg.seed_convergence_ratio;
+        let max_out = self.cfg.seed_max_outliers;
+        let rel = self.cfg.seed_max_rel_sigma;
+        let epi = self.cfg.seed_epipolar_px;
+        let (mut promoted, mut dropped) = (0u16, 0u16);
+        self.features.retain_mut(|f| {
+            if f.kind != Kind::Seed {
+                return true;
+            }
+            let Some(b) = cam.unproject(&f.px) else {
+                return false;
+            };
+            // a track that left the seed's epipolar line locked onto another
+            // texture point: its depth would be garbage
+            if epipolar_distance(&cam, &t_c_w, &f.seed, &f.px).is_none_or(|d| d > epi) {
+                dropped += 1;
+                return false;
+            }
+            if f.seed.update(&pose, &b, px_angle) == SeedUpdate::Outlier
+                && f.seed.outliers > max_out
+            {
+                dropped += 1;
+                return false;
+            }
+            if f.seed.converged(ratio) && libm::sqrt(f.seed.sigma2) < rel * f.seed.mu {
+                f.kind = Kind::Landmark;
+                f.point = f.seed.point_world();
+                promoted += 1;
+            }
+            true
+        });
+        self.report.promoted = promoted;
+        self.report.seeds_dropped = dropped;
+        let landmarks = self
+            .features
+            .iter()
+            .filter(|f| f.kind == Kind::Landmark)
+            .count() as u16;
+        self.last_landmarks = landmarks;
+        Some(inliers)
+    }
+
+    /// Copy the landmarks' world points and pixels into the scratch arrays;
+    /// returns how many.
+    pub(super) fn gather_landmarks(&mut self) -> usize {
+        let mut n = 0usize;
+        for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
+            if let (Some(p), Some(q)) = (self.pts.get_mut(n), self.pxs.get_mut(n)) {
+                *p = f.point;
+                *q = f.px;
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// Motion-only pose optimisation from `start` on the first `n` gathered
+    /// landmarks.
+    pub(super) fn optimise_gathered(&self, n: usize, start: &Se3) -> Option<Se3> {
+        optimize_pose(
+            &self.cam,
+            start,
+            self.pts.get(..n)?,
+            self.pxs.get(..n)?,
+            self.cfg.huber_px,
+            self.cfg.outlier_px,
+            self.cfg.pose_iterations as u32,
+        )
+    }
+}
