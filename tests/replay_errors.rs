@@ -146,8 +146,9 @@ fn claimed_frames_replay(frame_count: u32) -> Vec<u8> {
 fn header_frame_count_beyond_the_data_is_refused_before_allocating() {
     // 4,294,967,295 frames claimed: the host loop used to size its output
     // buffers from that (412 GB) and abort
-    let err = firmware_sim::host::run_host(&claimed_frames_replay(u32::MAX), &blob(), Config::default())
-        .err();
+    let err =
+        firmware_sim::host::run_host(&claimed_frames_replay(u32::MAX), &blob(), Config::default())
+            .err();
     assert_eq!(
         err,
         Some(Error::FrameCount {
@@ -159,12 +160,12 @@ fn header_frame_count_beyond_the_data_is_refused_before_allocating() {
     // one frame on file, two claimed: a plain truncation, found while reading
     assert_eq!(
         firmware_sim::host::run_host(&claimed_frames_replay(2), &blob(), Config::default()).err(),
-        Some(Error::FrameCount {
-            claimed: 2,
-            max: 1
-        })
+        Some(Error::FrameCount { claimed: 2, max: 1 })
     );
-    assert_eq!(host_read(&claimed_frames_replay(2)), Err(Error::Truncated { record: 2 }));
+    assert_eq!(
+        host_read(&claimed_frames_replay(2)),
+        Err(Error::Truncated { record: 2 })
+    );
     assert_eq!(host_read(&claimed_frames_replay(1)), Ok(1));
 }
 

@@ -121,18 +121,16 @@ impl core::fmt::Display for Error {
             Error::InvalidCamera { reason } => {
                 write!(f, "invalid calibration in replay header: {reason}")
             }
-            Error::FrameCount { claimed, max } => write!(
-                f,
-                "header claims {claimed} frames, at most {max} possible"
-            ),
+            Error::FrameCount { claimed, max } => {
+                write!(f, "header claims {claimed} frames, at most {max} possible")
+            }
             Error::TrailingBytes { record } => write!(
                 f,
                 "unexpected data from record {record} on (after the header's frame count)"
             ),
-            Error::Timestamp { frame } => write!(
-                f,
-                "frame {frame}: timestamp not finite or not increasing"
-            ),
+            Error::Timestamp { frame } => {
+                write!(f, "frame {frame}: timestamp not finite or not increasing")
+            }
             Error::GroundTruth { frame } => write!(
                 f,
                 "frame {frame}: ground-truth pose not finite or quaternion not unit"

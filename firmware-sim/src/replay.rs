@@ -770,9 +770,17 @@ mod tests {
     #[test]
     fn nan_and_decreasing_timestamps_are_rejected() {
         let (a, b) = (pixels(0), pixels(1));
-        for (t0, t1) in [(0.0, f64::NAN), (1.0, 0.5), (1.0, 1.0), (f64::INFINITY, 2.0)] {
+        for (t0, t1) in [
+            (0.0, f64::NAN),
+            (1.0, 0.5),
+            (1.0, 1.0),
+            (f64::INFINITY, 2.0),
+        ] {
             let bad = if t0.is_finite() { 1 } else { 0 };
-            let data = assemble(&header(2), &[frame(0, t0, None, &a), frame(1, t1, None, &b)]);
+            let data = assemble(
+                &header(2),
+                &[frame(0, t0, None, &a), frame(1, t1, None, &b)],
+            );
             assert_eq!(
                 read_all(&data),
                 Err(Error::Timestamp { frame: bad }),
@@ -796,7 +804,11 @@ mod tests {
             [0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 1.0],
         ] {
             let data = assemble(&header(1), &[frame(0, 0.0, Some(pose), &px)]);
-            assert_eq!(read_all(&data), Err(Error::GroundTruth { frame: 0 }), "{pose:?}");
+            assert_eq!(
+                read_all(&data),
+                Err(Error::GroundTruth { frame: 0 }),
+                "{pose:?}"
+            );
         }
         let unit = [1.0, 2.0, 3.0, 0.0, 0.6, 0.0, 0.8];
         let data = assemble(&header(1), &[frame(0, 0.0, Some(unit), &px)]);

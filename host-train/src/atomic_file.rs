@@ -54,9 +54,10 @@ impl AtomicFile {
 
     /// Flush, sync and rename into place; the file is complete on return.
     pub fn commit(mut self) -> Result<()> {
-        let out = self.out.take().ok_or_else(|| {
-            Error::io(&self.tmp, std::io::Error::other("already committed"))
-        })?;
+        let out = self
+            .out
+            .take()
+            .ok_or_else(|| Error::io(&self.tmp, std::io::Error::other("already committed")))?;
         let file = out
             .into_inner()
             .map_err(|e| Error::io(&self.tmp, e.into_error()))?;

@@ -98,7 +98,14 @@ fn record_refuses_sizes_the_firmware_cannot_run() {
         ("0", "120"),
     ] {
         let (ok, _, err) = rlvo(&[
-            "record", "--dataset", s(&seq), "--out", s(&out), "--resize", w, h,
+            "record",
+            "--dataset",
+            s(&seq),
+            "--out",
+            s(&out),
+            "--resize",
+            w,
+            h,
         ]);
         assert!(!ok, "--resize {w} {h} was accepted");
         assert!(
@@ -110,20 +117,24 @@ fn record_refuses_sizes_the_firmware_cannot_run() {
     // a native size the firmware cannot run needs --resize
     let big = kitti_sequence(&dir.join("big"), 1, 400, 120);
     let (ok, _, err) = rlvo(&["record", "--dataset", s(&big), "--out", s(&out)]);
-    assert!(!ok && err.contains("400x120") && err.contains("--resize"), "{err}");
+    assert!(
+        !ok && err.contains("400x120") && err.contains("--resize"),
+        "{err}"
+    );
     // and a size it runs is recorded, then runs on the host loop
     let (ok, stdout, err) = rlvo(&[
-        "record", "--dataset", s(&seq), "--out", s(&out), "--resize", "120", "100",
+        "record",
+        "--dataset",
+        s(&seq),
+        "--out",
+        s(&out),
+        "--resize",
+        "120",
+        "100",
     ]);
     assert!(ok, "{err}");
     assert!(stdout.contains("120x100"), "{stdout}");
-    let (ok, stdout, err) = rlvo(&[
-        "firmware",
-        "--replay",
-        s(&out),
-        "--random-policy",
-        "1",
-    ]);
+    let (ok, stdout, err) = rlvo(&["firmware", "--replay", s(&out), "--random-policy", "1"]);
     assert!(ok, "{err}");
     assert!(stdout.contains("totals: frames=2"), "{stdout}");
     let _ = std::fs::remove_dir_all(&dir);
@@ -146,7 +157,11 @@ fn record_keeps_an_existing_replay_when_a_frame_is_bad() {
     let (ok, _, err) = rlvo(&["record", "--dataset", s(&seq), "--out", s(&out)]);
     assert!(!ok);
     assert!(err.contains("000002.png"), "{err}");
-    assert_eq!(std::fs::read(&out).unwrap(), before, "the old replay was changed");
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        before,
+        "the old replay was changed"
+    );
     assert_eq!(
         entries(&dir),
         ["poses", "seq.replay", "sequences"],
@@ -197,7 +212,10 @@ fn firmware_refuses_a_replay_with_trailing_bytes() {
     std::fs::write(&replay, &bytes).unwrap();
     let (ok, _, err) = rlvo(&["firmware", "--replay", s(&replay), "--random-policy", "1"]);
     assert!(!ok);
-    assert!(err.contains("seq.replay") && err.contains("record 3"), "{err}");
+    assert!(
+        err.contains("seq.replay") && err.contains("record 3"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -209,12 +227,11 @@ fn eval_of_a_trajectory_that_never_moves_is_an_error() {
     for i in 0..50 {
         let t = i as f64 * 0.1;
         gt.stamps.push(t);
-        gt.poses.push(Se3::new(
-            So3::identity(),
-            Vec3::new(t, 0.1 * t, 0.0),
-        ));
+        gt.poses
+            .push(Se3::new(So3::identity(), Vec3::new(t, 0.1 * t, 0.0)));
         est.stamps.push(t);
-        est.poses.push(Se3::new(So3::identity(), Vec3::new(1.0, 2.0, 3.0)));
+        est.poses
+            .push(Se3::new(So3::identity(), Vec3::new(1.0, 2.0, 3.0)));
     }
     let (g, e) = (dir.join("gt.txt"), dir.join("est.txt"));
     gt.write_tum(&g).unwrap();
@@ -222,5 +239,64 @@ fn eval_of_a_trajectory_that_never_moves_is_an_error() {
     let (ok, stdout, err) = rlvo(&["eval", "--gt", s(&g), "--est", s(&e)]);
     assert!(!ok, "reported a score: {stdout}");
     assert!(err.contains("degenerate alignment"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn run_that_never_tracks_exits_non_zero() {
+    // it used to exit 0 with an empty trajectory and no warning
+    let dir = temp("run_notrack");
+    let seq = kitti_sequence(&dir, 3, 128, 100);
+    let out = dir.join("est.txt");
+    let (ok, _, err) = rlvo(&[
+        "run",
+        "--dataset",
+        s(&seq),
+        "--out",
+        s(&out),
+        "--max-frames",
+        "0",
+    ]);
+    assert!(!ok && err.contains("never tracked"), "{err}");
+    assert!(err.contains("--allow-no-tracking"), "{err}");
+    assert!(out.exists(), "the outputs are still written");
+    let (ok, _, err) = rlvo(&[
+        "run",
+        "--dataset",
+        s(&seq),
+        "--out",
+        s(&out),
+        "--max-frames",
+        "0",
+        "--allow-no-tracking",
+    ]);
+    assert!(ok, "{err}");
+    // identical frames: nothing to track either
+    for i in 0..3 {
+        GrayImage {
+            width: 128,
+            height: 100,
+            data: vec![90; 128 * 100],
+        }
+        .write_png(&seq.join(format!("image_0/{i:06}.png")))
+        .unwrap();
+    }
+    let (ok, _, err) = rlvo(&["run", "--dataset", s(&seq), "--out", s(&out)]);
+    assert!(!ok && err.contains("never tracked"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn ground_truth_init_without_ground_truth_names_the_dataset_and_the_alternative() {
+    let dir = temp("run_nogt");
+    let seq = kitti_sequence(&dir, 3, 128, 100);
+    std::fs::remove_file(dir.join("poses/00.txt")).unwrap();
+    let out = dir.join("est.txt");
+    let (ok, _, err) = rlvo(&["run", "--dataset", s(&seq), "--out", s(&out)]);
+    assert!(!ok);
+    assert!(
+        err.contains("sequences/00") && err.contains("--init own"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

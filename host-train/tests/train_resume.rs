@@ -175,9 +175,15 @@ fn train_refuses_an_existing_run_without_resume_or_overwrite() {
     let ckpt = std::fs::read(run.join("checkpoint.postcard")).unwrap();
     let (ok, err) = train(&dir, &[]);
     assert!(!ok);
-    assert!(err.contains("--resume") && err.contains("--overwrite"), "{err}");
+    assert!(
+        err.contains("--resume") && err.contains("--overwrite"),
+        "{err}"
+    );
     assert_eq!(std::fs::read(run.join("metrics.jsonl")).unwrap(), metrics);
-    assert_eq!(std::fs::read(run.join("checkpoint.postcard")).unwrap(), ckpt);
+    assert_eq!(
+        std::fs::read(run.join("checkpoint.postcard")).unwrap(),
+        ckpt
+    );
     // --resume continues, --overwrite starts over
     assert!(train(&dir, &["--resume"]).0);
     assert_eq!(iterations_logged(&run), [0, 1]);
@@ -198,9 +204,15 @@ fn train_refuses_a_config_without_out_dir() {
     let dir = scratch("noout");
     let config = dir.join("empty.toml");
     std::fs::write(&config, "").unwrap();
-    let (ok, err) = rlvo_in(&dir, &["train", "--quiet", "--config", config.to_str().unwrap()]);
+    let (ok, err) = rlvo_in(
+        &dir,
+        &["train", "--quiet", "--config", config.to_str().unwrap()],
+    );
     assert!(!ok);
-    assert!(err.contains("empty.toml") && err.contains("out_dir"), "{err}");
+    assert!(
+        err.contains("empty.toml") && err.contains("out_dir"),
+        "{err}"
+    );
     assert!(!dir.join("runs").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -218,7 +230,10 @@ fn huge_n_envs_is_refused_before_allocating() {
         ),
     )
     .unwrap();
-    let (ok, err) = rlvo_in(&dir, &["train", "--quiet", "--config", config.to_str().unwrap()]);
+    let (ok, err) = rlvo_in(
+        &dir,
+        &["train", "--quiet", "--config", config.to_str().unwrap()],
+    );
     assert!(!ok);
     assert!(err.contains("n_envs") && err.contains("1024"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
@@ -237,7 +252,10 @@ fn corrupt_checkpoint_is_refused_by_resume_and_export() {
     bytes[mid] ^= 0x04;
     std::fs::write(&path, &bytes).unwrap();
     let (ok, err) = train(&dir, &["--resume"]);
-    assert!(!ok && err.contains("checksum") && err.contains("checkpoint.postcard"), "{err}");
+    assert!(
+        !ok && err.contains("checksum") && err.contains("checkpoint.postcard"),
+        "{err}"
+    );
     let blob = dir.join("agent.postcard");
     let (ok, err) = rlvo_in(
         &dir,
@@ -275,7 +293,10 @@ fn resume_with_missing_or_corrupt_metrics_is_refused() {
     bad.insert(at, '9');
     std::fs::write(&jsonl, good.replacen(first, &bad, 1)).unwrap();
     let (ok, err) = train(&dir, &["--resume"]);
-    assert!(!ok && err.contains("metrics.jsonl:1") && err.contains("checksum"), "{err}");
+    assert!(
+        !ok && err.contains("metrics.jsonl:1") && err.contains("checksum"),
+        "{err}"
+    );
     std::fs::write(&jsonl, &good).unwrap();
     assert!(train(&dir, &["--resume"]).0);
     assert_eq!(iterations_logged(&run), [0, 1, 2]);

@@ -63,7 +63,10 @@ fn read(bytes: &[u8]) {
 fn check_frame(frame: &Frame<'_>, previous: Option<f64>) {
     assert!(frame.check(previous).is_ok());
     if frame.gt_pose.is_some() {
-        assert!(frame.gt_se3().is_some(), "a checked pose is a valid rotation");
+        assert!(
+            frame.gt_se3().is_some(),
+            "a checked pose is a valid rotation"
+        );
     }
 }
 

@@ -30,7 +30,10 @@ pub const PARSERS: [&str; 10] = [
 
 fn check_trajectory(t: &Trajectory) {
     assert_eq!(t.stamps.len(), t.poses.len());
-    assert!(t.stamps.windows(2).all(|w| w[1] > w[0]), "stamps not increasing");
+    assert!(
+        t.stamps.windows(2).all(|w| w[1] > w[0]),
+        "stamps not increasing"
+    );
     assert!(t.stamps.iter().all(|s| s.is_finite()));
     for p in &t.poses {
         assert!(p.is_finite());
@@ -42,7 +45,10 @@ fn check_trajectory(t: &Trajectory) {
 
 fn check_stamps(stamps: &[f64]) {
     assert!(stamps.iter().all(|s| s.is_finite()));
-    assert!(stamps.windows(2).all(|w| w[1] > w[0]), "stamps not increasing");
+    assert!(
+        stamps.windows(2).all(|w| w[1] > w[0]),
+        "stamps not increasing"
+    );
 }
 
 /// An error must name the file it is about.
@@ -82,7 +88,8 @@ pub fn run(data: &[u8]) {
                     poses,
                 };
                 check_trajectory(&t);
-                let back = Trajectory::parse_kitti_poses(&t.to_kitti_string(), p).expect("round trip");
+                let back =
+                    Trajectory::parse_kitti_poses(&t.to_kitti_string(), p).expect("round trip");
                 assert_eq!(back.len(), t.len());
             }
             Err(e) => check_error(&e, p),
@@ -126,7 +133,8 @@ pub fn run(data: &[u8]) {
         },
         _ => {
             let (a, b) = s.split_once('\0').unwrap_or((s, s));
-            let (Ok(gt), Ok(est)) = (Trajectory::parse_tum(a, p), Trajectory::parse_tum(b, p)) else {
+            let (Ok(gt), Ok(est)) = (Trajectory::parse_tum(a, p), Trajectory::parse_tum(b, p))
+            else {
                 return;
             };
             if let Ok(r) = evaluate(&gt, &est, &EvalConfig::default()) {

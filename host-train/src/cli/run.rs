@@ -60,6 +60,10 @@ pub struct RunArgs {
     /// `--suite`, the output directory.
     #[arg(long)]
     pub out: PathBuf,
+    /// Exit 0 even when the VO never tracked a frame (empty trajectory);
+    /// without it such a run is an error (the outputs are still written).
+    #[arg(long)]
+    pub allow_no_tracking: bool,
 }
 
 /// `name=value` overrides from a TOML file: numbers at the top level or in
@@ -195,10 +199,28 @@ pub fn run(args: &RunArgs) -> Result<()> {
         seq.camera().height,
         policy.name()
     );
-    let out = run_vo(&seq, cfg, &mut policy, args.max_frames, true)?;
+    let out = run_vo(&seq, cfg, &mut policy, args.max_frames, true).map_err(|e| match e {
+        Error::Geometry(vo_core::Error::MissingGroundTruth) => Error::InvalidArgument(format!(
+            "{}: ground-truth initialisation needs a ground-truth pose at the first frames, \
+             and the sequence has none there (missing or non-overlapping ground truth); \
+             give --init own for the VO's own two-view initialisation",
+            dataset.display()
+        )),
+        e => e,
+    })?;
     out.trajectory.write_tum(&args.out)?;
     let stats = args.out.with_extension("stats.csv");
     std::fs::write(&stats, out.stats_csv()).map_err(|e| Error::io(&stats, e))?;
+    if out.trajectory.is_empty() && !args.allow_no_tracking {
+        return Err(Error::InvalidArgument(format!(
+            "{}: the VO never tracked ({} frames processed, {} resets): {} is empty; \
+             pass --allow-no-tracking to accept such a run",
+            dataset.display(),
+            out.rows.len(),
+            out.resets,
+            args.out.display()
+        )));
+    }
     println!(
         "frames {}, tracked {}, resets {}, keyframes {}, median {:.2} ms/frame -> {}, {}",
         out.rows.len(),

@@ -50,7 +50,11 @@ fn frame_numbers(dir: &Path, images: &[PathBuf]) -> Result<(usize, usize)> {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default()
     };
-    let first = number(images.first().ok_or_else(|| Error::Empty { path: dir.into() })?)?;
+    let first = number(
+        images
+            .first()
+            .ok_or_else(|| Error::Empty { path: dir.into() })?,
+    )?;
     let mut expected = first;
     for (i, p) in images.iter().enumerate() {
         let n = number(p)?;

@@ -697,7 +697,14 @@ fn kitti_slice_takes_times_and_poses_by_file_name() {
     write_times(seq_dir.join("times.txt"), &[0.0, 0.1, 0.2, 0.3, 0.4]).unwrap();
     let e = Sequence::open(&seq_dir, None).unwrap_err();
     assert!(
-        matches!(e, Error::LengthMismatch { expected: 6, found: 5, .. }),
+        matches!(
+            e,
+            Error::LengthMismatch {
+                expected: 6,
+                found: 5,
+                ..
+            }
+        ),
         "{e:?}"
     );
     assert!(e.to_string().contains("000005.png"), "{e}");
@@ -750,7 +757,10 @@ fn euroc_coefficients_without_distortion_model_are_an_error() {
     let e = Sequence::open(dir.path(), None).unwrap_err();
     assert!(matches!(e, Error::Malformed { .. }), "{e:?}");
     let msg = e.to_string();
-    assert!(msg.contains("sensor.yaml") && msg.contains("distortion_model"), "{msg}");
+    assert!(
+        msg.contains("sensor.yaml") && msg.contains("distortion_model"),
+        "{msg}"
+    );
     // neither model nor coefficients: an undistorted camera
     let none: String = no_model
         .lines()

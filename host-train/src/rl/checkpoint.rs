@@ -2,10 +2,18 @@
 //! configuration text, written atomically (temporary file in the same
 //! directory, fsync, rename), so a crash or `kill -9` at any moment leaves
 //! either the previous or the new checkpoint, never a torn one.
+//!
+//! ```text
+//! file := MAGIC "RLVOCKPT" | version u32 LE (2) | body length u64 LE | body (postcard) | CRC-32(body) u32 LE
+//! ```
+//!
+//! The CRC is verified on load, so a damaged checkpoint is refused by
+//! `--resume` and by `export` instead of training on or shipping flipped
+//! weights. Version 1 files (no length, no CRC; written before checksums)
+//! still load, unverified.
 
 use std::fs;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -15,7 +23,9 @@ use crate::error::{Error, Result};
 /// File signature.
 const MAGIC: &[u8; 8] = b"RLVOCKPT";
 /// Format version (bump on incompatible changes).
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
+/// The version without length and checksum, still read.
+const VERSION_UNCHECKED: u32 = 1;
 
 /// What a checkpoint file holds.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -26,30 +36,8 @@ pub struct Checkpoint {
     pub config_toml: String,
 }
 
-/// Write `bytes` to `path` atomically.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "checkpoint".into());
-    let tmp: PathBuf = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    {
-        let mut f = fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        f.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
-        f.sync_all().map_err(|e| Error::io(&tmp, e))?;
-    }
-    fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
-    // Make the rename itself durable.
-    if let Ok(d) = fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
-}
+/// Atomic writes (kept here for the callers that import them from here).
+pub use crate::atomic_file::write_atomic;
 
 impl Checkpoint {
     /// Serialise and write atomically to `path`.
@@ -58,14 +46,17 @@ impl Checkpoint {
             path: path.to_path_buf(),
             msg: format!("encoding: {e}"),
         })?;
-        let mut bytes = Vec::with_capacity(body.len() + 12);
+        let mut bytes = Vec::with_capacity(body.len() + 24);
         bytes.extend_from_slice(MAGIC);
         bytes.extend_from_slice(&VERSION.to_le_bytes());
+        bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
         bytes.extend_from_slice(&body);
+        bytes.extend_from_slice(&agent_core::crc32(&body).to_le_bytes());
         write_atomic(path, &bytes)
     }
 
-    /// Read a checkpoint written by [`Checkpoint::save`].
+    /// Read a checkpoint written by [`Checkpoint::save`], verifying its
+    /// length and checksum.
     pub fn load(path: &Path) -> Result<Checkpoint> {
         let bytes = fs::read(path).map_err(|e| Error::io(path, e))?;
         let bad = |msg: String| Error::Checkpoint {
@@ -76,9 +67,46 @@ impl Checkpoint {
             return Err(bad("not an rlvo checkpoint (bad signature)".into()));
         }
         let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-        if version != VERSION {
-            return Err(bad(format!("format version {version}, expected {VERSION}")));
+        let body = match version {
+            VERSION => {
+                let len = bytes
+                    .get(12..20)
+                    .and_then(|b| b.try_into().ok())
+                    .map(u64::from_le_bytes)
+                    .ok_or_else(|| bad("truncated header".into()))?;
+                let end = usize::try_from(len)
+                    .ok()
+                    .and_then(|n| n.checked_add(20))
+                    .filter(|&end| end.checked_add(4) == Some(bytes.len()))
+                    .ok_or_else(|| {
+                        bad(format!(
+                            "length {len} does not match the file ({} bytes): truncated or \
+                             extended",
+                            bytes.len()
+                        ))
+                    })?;
+                let body = &bytes[20..end];
+                let stored = u32::from_le_bytes([
+                    bytes[end],
+                    bytes[end + 1],
+                    bytes[end + 2],
+                    bytes[end + 3],
+                ]);
+                if agent_core::crc32(body) != stored {
+                    return Err(bad(
+                        "checksum mismatch: the file is damaged (restore it or train again)".into(),
+                    ));
+                }
+                body
+            }
+            VERSION_UNCHECKED => &bytes[12..],
+            _ => return Err(bad(format!("format version {version}, expected {VERSION}"))),
+        };
+        let (checkpoint, rest) =
+            postcard::take_from_bytes(body).map_err(|e| bad(format!("decoding: {e}")))?;
+        if !rest.is_empty() && version == VERSION {
+            return Err(bad(format!("{} bytes after the checkpoint", rest.len())));
         }
-        postcard::from_bytes(&bytes[12..]).map_err(|e| bad(format!("decoding: {e}")))
+        Ok(checkpoint)
     }
 }

@@ -176,7 +176,11 @@ impl MetricsLog {
                 }
             }
             let contiguous = log.history.len() == keep_below
-                && log.history.iter().enumerate().all(|(i, s)| s.iteration == i);
+                && log
+                    .history
+                    .iter()
+                    .enumerate()
+                    .all(|(i, s)| s.iteration == i);
             if !contiguous {
                 return Err(Error::Malformed {
                     path: log.jsonl.clone(),

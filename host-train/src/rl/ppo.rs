@@ -168,7 +168,12 @@ pub struct IterationStats {
     pub validation_ate: Option<f64>,
 }
 
-/// Everything a checkpoint must hold to resume training exactly.
+/// What a checkpoint holds to resume training: the network, the Adam
+/// state, the observation normaliser, the sampling RNG and the counters,
+/// all restored bit for bit. The environments are not saved: a resumed run
+/// rebuilds them from their seeds and they start fresh episodes, so the
+/// iterations after a resume are not bit-identical to those of an
+/// uninterrupted run (the schedule, metrics and counters stay contiguous).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TrainerState {
     /// Completed iterations.

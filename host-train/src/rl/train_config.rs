@@ -11,6 +11,12 @@ use super::synth_source::{SynthEnvConfig, SynthEpisodes};
 use super::vo_env::VoEnvConfig;
 use crate::error::{Error, Result};
 
+/// Most environments a run may step (`ppo.n_envs`).
+pub const MAX_ENVS: usize = 1024;
+/// Most env steps one iteration may collect (`ppo.n_envs * ppo.n_steps`):
+/// the rollout buffer holds them all.
+pub const MAX_STEPS_PER_ITERATION: usize = 1 << 20;
+
 /// Which environment to train on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -146,6 +152,25 @@ impl TrainConfig {
                 "ppo: n_envs, n_steps, epochs must be > 0 and minibatch_size >= 2",
             ));
         }
+        // checked before any env or rollout buffer is sized from them
+        let limit = |what: &str, value: usize, limit: usize| {
+            if value > limit {
+                Err(Error::Limit {
+                    what: format!("{}: ppo.{what}", path.display()),
+                    value: value as u64,
+                    limit: limit as u64,
+                })
+            } else {
+                Ok(())
+            }
+        };
+        limit("n_envs", p.n_envs, MAX_ENVS)?;
+        limit("n_steps", p.n_steps, MAX_STEPS_PER_ITERATION)?;
+        limit(
+            "n_envs * n_steps",
+            p.n_envs.saturating_mul(p.n_steps),
+            MAX_STEPS_PER_ITERATION,
+        )?;
         if !(0.0..=1.0).contains(&p.gamma) || !(0.0..=1.0).contains(&p.gae_lambda) {
             return Err(bad("ppo: gamma and gae_lambda must be in [0, 1]"));
         }

@@ -156,7 +156,8 @@ pub fn run(data: &[u8]) {
                 } else {
                     let (tx, ty) = (x as i64 + ox, y as i64 + oy);
                     // 2x2 blocks of texels so KLT has gradients to follow
-                    let idx = (ty.div_euclid(2) * 64 + tx.div_euclid(2)).rem_euclid(texture.len() as i64);
+                    let idx =
+                        (ty.div_euclid(2) * 64 + tx.div_euclid(2)).rem_euclid(texture.len() as i64);
                     texture[idx as usize]
                 };
                 pixels[y * w + x] = (f32::from(v) * gain).min(255.0) as u8;
@@ -166,8 +167,16 @@ pub fn run(data: &[u8]) {
             return;
         };
         let gt = Se3::new(
-            So3::exp(&Vec3::new(0.0, f64::from(m[3] as i8) * 1e-3 * k as f64, 0.0)),
-            Vec3::new(-0.01 * ox as f64, -0.01 * oy as f64, f64::from(m[4] as i8) * 1e-3),
+            So3::exp(&Vec3::new(
+                0.0,
+                f64::from(m[3] as i8) * 1e-3 * k as f64,
+                0.0,
+            )),
+            Vec3::new(
+                -0.01 * ox as f64,
+                -0.01 * oy as f64,
+                f64::from(m[4] as i8) * 1e-3,
+            ),
         );
         let gt = (m[5] & 1 == 0).then_some(gt);
         let decisions = Decisions {
