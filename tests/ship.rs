@@ -10,7 +10,7 @@ use std::path::Path;
 fn reexport_int8_is_byte_identical() {
     let config = Path::new("models/agent_vo.toml");
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("reexport_int8.postcard");
-    let report = host_train::rl::export::export_int8_from_blob(
+    let report = host_train::rl::export::blob::export_int8_from_blob(
         Path::new("models/agent_vo_f32.postcard"),
         config,
         &out,

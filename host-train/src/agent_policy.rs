@@ -244,21 +244,6 @@ pub fn record_observations(
     Ok(rec.observations)
 }
 
-impl FrameSource for crate::rl::vo_env::Frames {
-    fn camera(&self) -> vo_core::Camera {
-        self.camera
-    }
-    fn len(&self) -> usize {
-        self.images.len()
-    }
-    fn frame(&self, i: usize) -> Result<(Vec<u8>, f64, Option<vo_core::Se3>)> {
-        let missing = || Error::InvalidArgument(format!("{}: no frame {i}", self.name));
-        let image = self.images.get(i).ok_or_else(missing)?.clone();
-        let t = self.timestamps.get(i).copied().unwrap_or(0.0);
-        Ok((image, t, self.poses.get(i).copied()))
-    }
-}
-
 /// Frames `range` of another source.
 struct SliceSource<'a> {
     inner: &'a dyn FrameSource,

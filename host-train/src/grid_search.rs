@@ -320,8 +320,8 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("best.toml");
         std::fs::write(&path, c.toml("best of 2\nscore x")).unwrap();
-        let set = crate::cli::run::read_overrides(&path).unwrap();
-        let (cfg, _) = crate::cli::run::config_and_policy("heuristic-svo", "gt", &set).unwrap();
+        let set = crate::run_config::read_overrides(&path).unwrap();
+        let (cfg, _) = crate::run_config::config_and_policy("heuristic-svo", "gt", &set).unwrap();
         assert_eq!(cfg.svo_min_tracked, 60);
         assert_eq!(cfg.svo_min_disparity_px, 22.5);
         let _ = std::fs::remove_dir_all(&dir);

@@ -8,8 +8,10 @@
 #![forbid(unsafe_code)]
 
 pub mod agent_policy;
+pub mod atomic_file;
 pub mod cli;
 pub mod dataset;
+pub mod demo;
 pub mod error;
 pub mod eval;
 pub mod grid_search;
@@ -17,6 +19,7 @@ pub mod perturb;
 pub mod plot;
 pub mod replay_frames;
 pub mod rl;
+pub mod run_config;
 pub mod runner;
 pub mod suite_eval;
 pub mod synth;

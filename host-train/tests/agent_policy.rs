@@ -4,7 +4,7 @@
 use host_train::agent_policy::{
     from_policy_arg, int8_from_f32_blob, record_observations, AgentModel, AgentPolicy,
 };
-use host_train::cli::demo::{demo_sequence, DemoWorld};
+use host_train::demo::{demo_sequence, DemoWorld};
 use host_train::runner::{run_vo, DecisionPolicy, RenderedFrames};
 
 const SHIPPED_F32: &str = "../models/agent_vo_f32.postcard";

@@ -8,11 +8,11 @@ use agent_core::blob::decode_f32;
 use agent_core::{forward_f32_logits, ModelF32, Provenance};
 use burn::tensor::Device;
 use host_train::rl::env::Observation;
-use host_train::rl::export::f32_blob;
-use host_train::rl::model::{ActorCritic, Batch, ModelConfig, LOGITS};
-use host_train::rl::normalizer::RunningNorm;
+use host_train::rl::learn::actor_params::f32_blob;
+use host_train::rl::learn::model::{ActorCritic, Batch, ModelConfig, LOGITS};
+use host_train::rl::learn::normalizer::RunningNorm;
 use host_train::rl::rng::Rng;
-use host_train::rl::weights;
+use host_train::rl::learn::weights;
 use vo_core::report::MAP_STATS;
 
 fn random_model(seed: u64, device: &Device) -> ActorCritic {

@@ -1,15 +1,16 @@
-//! Every configuration file the repository ships (`configs/*.toml`,
-//! `models/*.toml`) loads: training configs as `rlvo train` reads them
-//! (including their VO and synthetic-source sections), VO override files
+//! Every configuration file in the repository (`configs/*.toml`,
+//! `configs/experiments/*.toml`, `models/*.toml`) loads: training configs
+//! as `rlvo train` reads them (including their VO and synthetic-source
+//! sections), VO override files
 //! as `rlvo run --config` reads them. Docs and READMEs name these files in
 //! commands, so one that no longer parses is a broken command.
 #![cfg(feature = "train")]
 
 use std::path::{Path, PathBuf};
 
-use host_train::cli::run::{config_and_policy, overrides};
-use host_train::rl::synth_source::SynthEpisodes;
-use host_train::rl::train_config::TrainConfig;
+use host_train::run_config::{config_and_policy, overrides};
+use host_train::rl::env::synth_source::SynthEpisodes;
+use host_train::rl::learn::train_config::TrainConfig;
 
 fn tomls(dir: &str) -> Vec<PathBuf> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(dir);
@@ -26,6 +27,7 @@ fn tomls(dir: &str) -> Vec<PathBuf> {
 fn every_shipped_config_loads() {
     let files: Vec<PathBuf> = tomls("configs")
         .into_iter()
+        .chain(tomls("configs/experiments"))
         .chain(tomls("models"))
         .collect();
     assert!(

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use host_train::rl::checkpoint::Checkpoint;
-use host_train::rl::ppo::IterationStats;
+use host_train::rl::export::checkpoint::Checkpoint;
+use host_train::rl::learn::ppo::IterationStats;
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("rlvo-{name}-{}", std::process::id()));

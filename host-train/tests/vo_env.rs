@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use host_train::dataset::Sequence;
 use host_train::rl::env::{Action, Env};
-use host_train::rl::vo_env::{Frames, VoEnv, VoEnvConfig};
+use host_train::rl::env::vo_env::{Frames, VoEnv, VoEnvConfig};
 
 #[test]
 fn vo_env_tracks_rewards_and_ends_on_kitti() {
@@ -63,7 +63,7 @@ fn vo_env_tracks_rewards_and_ends_on_kitti() {
 /// steps, and episodes end at the sequence end or at a VO loss.
 #[test]
 fn synthetic_env_draws_a_new_sequence_per_episode_and_tracks() {
-    use host_train::rl::synth_source::{SynthEnvConfig, SynthEpisodes};
+    use host_train::rl::env::synth_source::{SynthEnvConfig, SynthEpisodes};
     let config = SynthEnvConfig {
         worlds: vec!["office".into()],
         frames: 25,
@@ -167,7 +167,7 @@ fn failure_ends_the_episode_with_the_failure_penalty() {
 /// inserts keyframes at agent steps and its reward is charged for them.
 #[test]
 fn evaluation_baseline_is_the_heuristic_not_never() {
-    use host_train::rl::vo_eval::evaluate;
+    use host_train::rl::env::vo_eval::evaluate;
     let Some(frames) = kitti_frames(60) else {
         return;
     };
@@ -196,8 +196,8 @@ fn evaluation_baseline_is_the_heuristic_not_never() {
 /// `h` frames ahead (clamped at the episode end), at every tracked step.
 #[test]
 fn privileged_motion_looks_the_configured_horizon_ahead() {
-    use host_train::rl::synth_source::{SynthEnvConfig, SynthEpisodes};
-    use host_train::rl::vo_env::Episode;
+    use host_train::rl::env::synth_source::{SynthEnvConfig, SynthEpisodes};
+    use host_train::rl::env::vo_env::Episode;
     let config = SynthEnvConfig {
         worlds: vec!["office".into()],
         frames: 10,

@@ -14,33 +14,13 @@ use std::path::PathBuf;
 use clap::Args;
 
 use crate::agent_policy::{AgentPolicy, PolicyChoice};
+use crate::demo::{demo_sequence, DemoWorld, SHIPPED_AGENTS};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
 use crate::plot::plot_pair;
+use crate::run_config::{config_and_policy, overrides, policy_label};
 use crate::runner::{run_vo, DecisionPolicy, RenderedFrames, RunOutput};
-use crate::synth::{SynthSequence, SynthSpec, WorldFamily, TRAIN_SEED_END};
 use crate::trajectory::Trajectory;
-use vo_core::Camera;
-
-/// Seed of the demo's world and motion: procedural validation range
-/// `[TRAIN_SEED_END, SUITE_SEED_BASE)`, so the demo never shows a training
-/// sequence nor an evaluation-suite one.
-pub const DEMO_SEED: u64 = TRAIN_SEED_END + 17;
-const _: () = assert!(DEMO_SEED < crate::synth::suites::SUITE_SEED_BASE);
-
-/// The demo camera: EuRoC cam0's size and focal length, ideal pinhole.
-pub fn demo_camera() -> Camera {
-    Camera::pinhole(752, 480, 458.654, 457.296, 367.215, 248.375)
-}
-
-/// The demo world families.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum DemoWorld {
-    /// Office room (TUM fr1 / EuRoC Vicon room like).
-    Office,
-    /// Machine hall (EuRoC MH like).
-    Hall,
-}
 
 /// Arguments of `rlvo demo`.
 #[derive(Args, Debug, Clone)]
@@ -70,31 +50,6 @@ pub struct DemoArgs {
     pub set: Vec<String>,
 }
 
-/// The demo's sequence.
-pub fn demo_sequence(world: DemoWorld, frames: usize) -> Result<SynthSequence> {
-    let family = match world {
-        DemoWorld::Office => WorldFamily::Office,
-        DemoWorld::Hall => WorldFamily::Hall,
-    };
-    SynthSequence::new(
-        SynthSpec::new(family, DEMO_SEED)
-            .with_frames(frames)
-            .with_camera(demo_camera()),
-    )
-}
-
-/// The shipped agent blobs (`models/`), built in so the demo needs no file.
-pub const SHIPPED_AGENTS: [(&str, &[u8]); 2] = [
-    (
-        "agent_vo_f32",
-        include_bytes!("../../../models/agent_vo_f32.postcard"),
-    ),
-    (
-        "agent_vo_int8",
-        include_bytes!("../../../models/agent_vo_int8.postcard"),
-    ),
-];
-
 /// The agents an `--agents` value names, with their table labels.
 fn agents(arg: &str) -> Result<Vec<(String, AgentPolicy)>> {
     let label = |name: &str, a: &AgentPolicy| format!("agent {name} ({})", a.kind());
@@ -111,7 +66,7 @@ fn agents(arg: &str) -> Result<Vec<(String, AgentPolicy)>> {
             .split(',')
             .map(|path| {
                 let a = AgentPolicy::load(std::path::Path::new(path.trim()))?;
-                Ok((label(&super::run::policy_label(path.trim()), &a), a))
+                Ok((label(&policy_label(path.trim()), &a), a))
             })
             .collect(),
     }
@@ -152,8 +107,8 @@ fn ate(gt: &Trajectory, est: &Trajectory) -> Option<f64> {
 /// Run the demo.
 pub fn run(args: &DemoArgs) -> Result<()> {
     let seq = demo_sequence(args.world, args.frames.max(10))?;
-    let set = super::run::overrides(args.config.as_deref(), &args.set)?;
-    let (cfg, baseline) = super::run::config_and_policy(&args.policy, "gt", &set)?;
+    let set = overrides(args.config.as_deref(), &args.set)?;
+    let (cfg, baseline) = config_and_policy(&args.policy, "gt", &set)?;
     let mut policies = vec![(args.policy.clone(), PolicyChoice::Builtin(baseline))];
     for (label, agent) in agents(&args.agents)? {
         policies.push((label, PolicyChoice::Agent(agent)));

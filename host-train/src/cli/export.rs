@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
-use crate::rl::export::{export_checkpoint, export_int8_from_blob};
+use crate::rl::export::blob::{export_checkpoint, export_int8_from_blob};
 
 /// Weight storage of the exported blob.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

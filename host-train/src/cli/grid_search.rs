@@ -114,8 +114,8 @@ struct GridReport<'a> {
 
 /// Run `rlvo grid-search`.
 pub fn run(args: &GridSearchArgs) -> Result<()> {
-    let set = super::run::overrides(args.config.as_deref(), &args.set)?;
-    let (base, policy) = super::run::config_and_policy(&args.policy, &args.init, &set)?;
+    let set = crate::run_config::overrides(args.config.as_deref(), &args.set)?;
+    let (base, policy) = crate::run_config::config_and_policy(&args.policy, &args.init, &set)?;
     let params: Vec<String> = if args.params.is_empty() {
         DEFAULT_GRID.iter().map(|s| s.to_string()).collect()
     } else {

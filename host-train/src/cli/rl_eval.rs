@@ -8,14 +8,14 @@ use burn::tensor::Device;
 use clap::Args;
 
 use crate::agent_policy::AgentPolicy;
-use crate::rl::checkpoint::Checkpoint;
+use crate::rl::export::checkpoint::Checkpoint;
 use crate::rl::env::{Action, GRID_ACTIONS, KEYFRAME_ACTIONS};
-use crate::rl::ppo::Trainer;
+use crate::rl::learn::ppo::Trainer;
 use crate::rl::rng::Rng;
-use crate::rl::session::vo_setup;
-use crate::rl::train_config::TrainConfig;
-use crate::rl::vo_env::VoEnv;
-use crate::rl::vo_eval::{evaluate_episodes, EvalSummary};
+use crate::rl::learn::train_config::vo_setup;
+use crate::rl::learn::train_config::TrainConfig;
+use crate::rl::env::vo_env::VoEnv;
+use crate::rl::env::vo_eval::{evaluate_episodes, EvalSummary};
 
 /// Arguments of `rlvo rl-eval`.
 #[derive(Args, Debug)]
@@ -96,8 +96,8 @@ pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
 fn checkpoint_agent(
     args: &RlEvalArgs,
     config: &TrainConfig,
-    train: crate::rl::vo_env::Source,
-    episodes: &[crate::rl::vo_env::Episode],
+    train: crate::rl::env::vo_env::Source,
+    episodes: &[crate::rl::env::vo_env::Episode],
 ) -> Result<EvalSummary, Box<dyn std::error::Error>> {
     let vo = config.vo.vo_config()?;
     let env = &config.vo.env;
@@ -122,7 +122,7 @@ fn checkpoint_agent(
 /// The agent's line and the baselines' (random, heuristic, never, always).
 fn baselines(
     agent: &EvalSummary,
-    episodes: &[crate::rl::vo_env::Episode],
+    episodes: &[crate::rl::env::vo_env::Episode],
     config: &TrainConfig,
 ) -> Result<(), Box<dyn std::error::Error>> {
     let vo = config.vo.vo_config()?;

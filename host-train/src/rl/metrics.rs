@@ -5,9 +5,9 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use super::checkpoint::write_atomic;
+use crate::atomic_file::write_atomic;
 use super::plot::{Panel, Plot};
-use super::ppo::IterationStats;
+use super::learn::ppo::IterationStats;
 use crate::error::{Error, Result};
 
 /// CSV column names, in order.

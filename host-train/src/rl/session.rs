@@ -6,16 +6,16 @@ use std::path::{Path, PathBuf};
 use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::cartpole::CartPole;
-use super::checkpoint::Checkpoint;
+use super::env::cartpole::CartPole;
+use super::export::checkpoint::Checkpoint;
 use super::env::Env;
-use super::keypoint_task::KeypointTask;
+use super::env::keypoint_task::KeypointTask;
 use super::metrics::MetricsLog;
-use super::ppo::{IterationStats, Trainer};
-use super::synth_source::SynthEpisodes;
-use super::train_config::{EnvKind, TrainConfig};
-use super::vo_env::{Episode, Frames, Source, VoEnv, VoEnvConfig};
-use super::vo_eval::evaluate_episodes;
+use super::learn::ppo::{IterationStats, Trainer};
+use super::env::synth_source::SynthEpisodes;
+use super::learn::train_config::{EnvKind, TrainConfig};
+use super::env::vo_env::{Episode, Frames, Source, VoEnv, VoEnvConfig};
+use super::env::vo_eval::evaluate_episodes;
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
 use std::sync::Arc;
@@ -101,71 +101,6 @@ pub fn run(config_path: &Path, options: &SessionOptions) -> Result<SessionSummar
             train_envs(&config, &text, envs, &mut NoValidation, options)
         }
     }
-}
-
-/// Sequences shared by all envs.
-pub type Pool = Arc<Vec<Frames>>;
-
-/// Load the training and validation frames of a `[vo]` section.
-pub fn load_vo_pools(config: &TrainConfig) -> Result<(Pool, Pool)> {
-    let vo = &config.vo;
-    let mut train = Vec::new();
-    let mut validation = Vec::new();
-    for path in &vo.sequences {
-        let seq = Sequence::open(path, None)?;
-        let [a, b] = vo.train_frames.unwrap_or([0, seq.len()]);
-        train.push(Frames::from_sequence(
-            &seq,
-            a..b.min(seq.len()),
-            vo.half_resolution,
-        )?);
-        if let Some([a, b]) = vo.validation_frames {
-            validation.push(Frames::from_sequence(
-                &seq,
-                a..b.min(seq.len()),
-                vo.half_resolution,
-            )?);
-        }
-    }
-    Ok((Arc::new(train), Arc::new(validation)))
-}
-
-/// The VO env's episode sources of a `[vo]` section.
-pub struct VoSetup {
-    /// Where training episodes come from.
-    pub train: Source,
-    /// Held-out validation episodes (dataset frames or synthetic sequences).
-    pub validation: Vec<Episode>,
-}
-
-/// Build the training source and validation episodes of a `[vo]` section:
-/// synthetic worlds when `[vo.synth]` is present, else the dataset pools.
-pub fn vo_setup(config: &TrainConfig) -> Result<VoSetup> {
-    if let Some(synth) = &config.vo.synth {
-        let episodes = SynthEpisodes::new(synth)?;
-        let validation = episodes
-            .validation()?
-            .into_iter()
-            .map(Episode::Rendered)
-            .collect();
-        return Ok(VoSetup {
-            train: Source::Synth(Arc::new(episodes)),
-            validation,
-        });
-    }
-    let (train, validation) = load_vo_pools(config)?;
-    let episodes = (0..validation.len())
-        .map(|seq| Episode::Stored {
-            pool: validation.clone(),
-            seq,
-            start: 0,
-            end: validation[seq].len(),
-        })
-        .collect();
-    Ok(VoSetup {
-        train: Source::Pool(train),
-        validation: episodes,
-    })
 }
 
 /// Validation on held-out VO episodes with the greedy policy: mean ATE.

@@ -11,7 +11,7 @@
 use vo_core::{Camera, Se3, Vec3};
 
 use super::scene::{Quad, Scene};
-use super::texture::{round_small, SampleScratch, LOG2_SIZE, TEXTURE_SIZE};
+use super::texture::{round_small, SampleScratch, CHUNK, LOG2_SIZE, TEXTURE_SIZE};
 
 /// Nearest depth rendered (metres).
 pub const NEAR: f64 = 0.05;
@@ -223,10 +223,6 @@ impl Shader {
         }
     }
 }
-
-/// Pixels per chunk of the span loops: short enough for stack scratch, long
-/// enough for the fixed-trip-count inner loops to vectorise.
-pub(crate) const CHUNK: usize = 32;
 
 /// `0.0, 1.0, ..., CHUNK - 1`: pixel columns relative to a chunk's first
 /// pixel, so the loops need no integer-to-float conversion per pixel.

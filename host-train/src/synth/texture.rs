@@ -9,7 +9,6 @@
 
 use std::sync::OnceLock;
 
-use super::raster::CHUNK;
 use super::rng::Rng;
 
 /// Side of every texture in the bank, texels.
@@ -18,6 +17,10 @@ pub const TEXTURE_SIZE: usize = 512;
 pub(crate) const LOG2_SIZE: u32 = 9;
 /// Variants baked per [`TextureKind`].
 pub const VARIANTS: usize = 8;
+/// Pixels per chunk of the rasteriser's span loops and of the chunked
+/// sampler: short enough for stack scratch, long enough for the
+/// fixed-trip-count inner loops to vectorise.
+pub(crate) const CHUNK: usize = 32;
 
 /// What a texture looks like; decides how well a VO can track on it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
