@@ -76,7 +76,7 @@ impl<const K: usize> Scratch<K> {
     }
 }
 
-// The working-memory budget (32 KiB) holds at the default capacity.
+// The fast paths' working-memory budget (32 KiB) holds at the default capacity.
 const _: () = assert!(Scratch::<DEFAULT_KEYPOINTS>::BYTES <= 32 * 1024);
 
 impl<const K: usize> Default for Scratch<K> {

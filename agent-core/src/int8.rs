@@ -335,7 +335,7 @@ impl Hessians {
     }
 }
 
-/// In-place lower Cholesky factor of the leading `n x n` block of `a`
+/// In-place lower Cholesky factor of the top-left `n x n` block of `a`
 /// (symmetric positive definite after damping).
 #[allow(clippy::needless_range_loop)]
 fn cholesky_lower<const N: usize>(a: &mut [[f64; N]; N], n: usize) {

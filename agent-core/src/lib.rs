@@ -66,7 +66,7 @@
 //! Per keypoint the folded path costs about 15 flops for the LayerNorm
 //! scale, 2 x 64 multiply-adds for the 16 scores (two-pass softmax), 16
 //! exponentials ([`math::exp_softmax`]) and 64 multiply-adds of pooling,
-//! instead of about 8.4k multiply-adds unfolded (the suggested fold,
+//! instead of about 8.4k multiply-adds unfolded (the simpler fold,
 //! queries into keys and values after the sum, would leave about 2.3k); the
 //! MLP then costs about 90k multiply-adds instead of 139k + 32k. Folded and
 //! reference logits agree to about 1e-6 (tested at 1e-5).

@@ -130,7 +130,7 @@ fn int8_agrees_on_recorded_vo_observations() {
     big_stack(|| agreement(1, 2, 80, 100, 0.97, 1));
 }
 
-/// The full check: at least 10,000 recorded VO observations (runs
+/// The full agreement check: at least 10,000 recorded VO observations (runs
 /// of 300 frames until 10,000 are recorded, about 70 runs; 6 calibration
 /// runs), 99% bound. About 25 minutes on the shared 2-core host with 2
 /// recording threads; `AGENT_VO_OBS` sets another observation count,

@@ -139,8 +139,8 @@ fn imitation_without_an_expert_falls_back_to_ppo() {
     assert!(s.approx_kl.is_finite());
 }
 
-/// The ISSUE's benchmark: mean training return >= 475 (last 20 episodes)
-/// within 200k environment steps. Run with
+/// CartPole-v1 solved: mean training return >= 475 (last 20 episodes)
+/// within 200k environment steps, the algorithm check of the trainer. Run with
 /// `cargo test --release -p host-train --test ppo_learning -- --ignored --nocapture`.
 #[test]
 #[ignore = "long: about a minute in release"]

@@ -2,7 +2,7 @@
 //! message when it is absent), default configuration unless stated:
 //! - KITTI 07 slice (160 frames, 1226x370, ~90 m with two sharp turns), both
 //!   initialisations: the whole slice is tracked without a reset and the
-//!   Sim3 ATE stays far below the bound of 2 % of the distance
+//!   Sim3 ATE stays far below the accuracy bound of 2 % of the distance
 //!   (1.8 m); measured 0.36 m (ground-truth init) and 0.68 m (own init).
 //!   DSO on the same slice: 0.42 m.
 //! - EuRoC micro-sequence V1_01_easy_first95 (camera almost static, ~3 mm
