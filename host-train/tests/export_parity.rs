@@ -11,8 +11,8 @@ use host_train::rl::env::Observation;
 use host_train::rl::learn::actor_params::f32_blob;
 use host_train::rl::learn::model::{ActorCritic, Batch, ModelConfig, LOGITS};
 use host_train::rl::learn::normalizer::RunningNorm;
-use host_train::rl::rng::Rng;
 use host_train::rl::learn::weights;
+use host_train::rl::rng::Rng;
 use vo_core::report::MAP_STATS;
 
 fn random_model(seed: u64, device: &Device) -> ActorCritic {

@@ -4,8 +4,8 @@
 
 use burn::tensor::Device;
 use host_train::rl::env::cartpole::CartPole;
-use host_train::rl::env::Env;
 use host_train::rl::env::keypoint_task::KeypointTask;
+use host_train::rl::env::Env;
 use host_train::rl::learn::ppo::{PpoConfig, Trainer};
 
 fn cartpole_config(iterations: usize) -> PpoConfig {

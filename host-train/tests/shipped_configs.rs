@@ -8,9 +8,9 @@
 
 use std::path::{Path, PathBuf};
 
-use host_train::run_config::{config_and_policy, overrides};
 use host_train::rl::env::synth_source::SynthEpisodes;
 use host_train::rl::learn::train_config::TrainConfig;
+use host_train::run_config::{config_and_policy, overrides};
 
 fn tomls(dir: &str) -> Vec<PathBuf> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(dir);

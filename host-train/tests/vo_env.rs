@@ -6,8 +6,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use host_train::dataset::Sequence;
-use host_train::rl::env::{Action, Env};
 use host_train::rl::env::vo_env::{Frames, VoEnv, VoEnvConfig};
+use host_train::rl::env::{Action, Env};
 
 #[test]
 fn vo_env_tracks_rewards_and_ends_on_kitti() {

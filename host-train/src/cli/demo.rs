@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use crate::agent_policy::{AgentPolicy, PolicyChoice};
-use crate::demo::{demo_sequence, DemoWorld, SHIPPED_AGENTS};
+use crate::demo::{demo_sequence, DemoWorld, DEMO_SEED, SHIPPED_AGENTS};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
 use crate::plot::plot_pair;

@@ -9,10 +9,10 @@ use std::time::Instant;
 use clap::Args;
 
 use super::rl_eval::trainer_for;
+use crate::rl::env::vo_env::VoEnv;
 use crate::rl::learn::ppo::IterationStats;
 use crate::rl::learn::train_config::vo_setup;
 use crate::rl::learn::train_config::TrainConfig;
-use crate::rl::env::vo_env::VoEnv;
 
 /// Arguments of `rlvo rl-bench`.
 #[derive(Args, Debug)]

@@ -8,14 +8,14 @@ use burn::tensor::Device;
 use clap::Args;
 
 use crate::agent_policy::AgentPolicy;
-use crate::rl::export::checkpoint::Checkpoint;
-use crate::rl::env::{Action, GRID_ACTIONS, KEYFRAME_ACTIONS};
-use crate::rl::learn::ppo::Trainer;
-use crate::rl::rng::Rng;
-use crate::rl::learn::train_config::vo_setup;
-use crate::rl::learn::train_config::TrainConfig;
 use crate::rl::env::vo_env::VoEnv;
 use crate::rl::env::vo_eval::{evaluate_episodes, EvalSummary};
+use crate::rl::env::{Action, GRID_ACTIONS, KEYFRAME_ACTIONS};
+use crate::rl::export::checkpoint::Checkpoint;
+use crate::rl::learn::ppo::Trainer;
+use crate::rl::learn::train_config::vo_setup;
+use crate::rl::learn::train_config::TrainConfig;
+use crate::rl::rng::Rng;
 
 /// Arguments of `rlvo rl-eval`.
 #[derive(Args, Debug)]

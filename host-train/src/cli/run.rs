@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use serde::Serialize;
-use vo_core::{Config, InitMode, KeyframeHeuristic};
 
 use crate::agent_policy::PolicyChoice;
 use crate::dataset::{Format, Sequence};

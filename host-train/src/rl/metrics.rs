@@ -5,9 +5,9 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::atomic_file::write_atomic;
-use super::plot::{Panel, Plot};
 use super::learn::ppo::IterationStats;
+use super::plot::{Panel, Plot};
+use crate::atomic_file::write_atomic;
 use crate::error::{Error, Result};
 
 /// CSV column names, in order.

@@ -7,18 +7,15 @@ use burn::tensor::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::env::cartpole::CartPole;
-use super::export::checkpoint::Checkpoint;
-use super::env::Env;
 use super::env::keypoint_task::KeypointTask;
-use super::metrics::MetricsLog;
-use super::learn::ppo::{IterationStats, Trainer};
-use super::env::synth_source::SynthEpisodes;
-use super::learn::train_config::{EnvKind, TrainConfig};
-use super::env::vo_env::{Episode, Frames, Source, VoEnv, VoEnvConfig};
+use super::env::vo_env::{Episode, VoEnv, VoEnvConfig};
 use super::env::vo_eval::evaluate_episodes;
-use crate::dataset::Sequence;
+use super::env::Env;
+use super::export::checkpoint::Checkpoint;
+use super::learn::ppo::{IterationStats, Trainer};
+use super::learn::train_config::{vo_setup, EnvKind, TrainConfig};
+use super::metrics::MetricsLog;
 use crate::error::{Error, Result};
-use std::sync::Arc;
 
 /// Name of the checkpoint file inside the run directory.
 pub const CHECKPOINT_FILE: &str = "checkpoint.postcard";

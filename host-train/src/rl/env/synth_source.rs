@@ -8,8 +8,8 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use vo_core::Camera;
 
-use crate::rl::rng::Rng;
 use crate::error::{Error, Result};
+use crate::rl::rng::Rng;
 use crate::synth::{
     suites, tartanair_camera, SynthSequence, SynthSpec, WorldFamily, TRAIN_SEED_END,
 };

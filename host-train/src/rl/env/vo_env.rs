@@ -21,12 +21,12 @@ use vo_core::{
     storage_bytes, Camera, Config, Decisions, ImageView, Se3, Stage, Vo, GRID_CELL_SIZES,
 };
 
-use super::{Action, Env, Observation, Step, StepInfo, MAX_KEYPOINTS};
 use super::reward::{ErrorWindow, RewardConfig};
-use crate::rl::rng::Rng;
 use super::synth_source::SynthEpisodes;
+use super::{Action, Env, Observation, Step, StepInfo, MAX_KEYPOINTS};
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
+use crate::rl::rng::Rng;
 use crate::runner::FrameSource;
 use crate::synth::{FrameBuffer, SynthSequence};
 

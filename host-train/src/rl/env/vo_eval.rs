@@ -6,8 +6,8 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use vo_core::{umeyama, Config, Vec3};
 
-use super::{Action, Env, Observation};
 use super::vo_env::{Episode, Frames, VoEnv, VoEnvConfig};
+use super::{Action, Env, Observation};
 
 /// Results over all clips.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

@@ -8,9 +8,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::rl::learn::ppo::TrainerState;
 use crate::atomic_file::write_atomic;
 use crate::error::{Error, Result};
+use crate::rl::learn::ppo::TrainerState;
 
 /// File signature.
 const MAGIC: &[u8; 8] = b"RLVOCKPT";

@@ -117,7 +117,7 @@ pub fn normaliser(norm: &RunningNorm) -> Normaliser {
 pub fn header(norm: &RunningNorm, quantisation: Quantisation, provenance: Provenance) -> Header {
     let mut h = Header::new(quantisation, provenance);
     h.normaliser = normaliser(norm);
-    h.layer_norm_eps = crate::rl::learn::model::LN_EPS;
+    h.layer_norm_eps = LN_EPS;
     h
 }
 

@@ -9,9 +9,9 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::ppo::PpoConfig;
-use crate::rl::env::synth_source::{SynthEnvConfig, SynthEpisodes};
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
+use crate::rl::env::synth_source::{SynthEnvConfig, SynthEpisodes};
 use crate::rl::env::vo_env::{Episode, Frames, Source, VoEnvConfig};
 
 /// Which environment to train on.

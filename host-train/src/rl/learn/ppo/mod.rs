@@ -8,25 +8,21 @@ use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord};
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Bytes, Device, Int, Tensor, TensorData};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use vo_core::report::MAP_STATS;
 
 mod rollout;
 
 pub use rollout::ROLLOUT_CHUNK;
 
-use super::buffer::{Entry, RolloutBuffer};
-use agent_core::{FoldedF32, Provenance, Scratch};
+use agent_core::Scratch;
 
-use crate::rl::env::{Action, Env, Observation, Step, GRID_ACTIONS, KEYFRAME_ACTIONS};
-use super::actor_params::{model_f32, normaliser};
+use super::buffer::RolloutBuffer;
 use super::grad_clip::clip_global_norm;
 use super::model::{ActorCritic, Batch, ModelConfig, LOGITS};
 use super::normalizer::RunningNorm;
-use crate::rl::rng::Rng;
 use super::weights::{self, SavedParam};
-use crate::agent_policy::fold;
+use crate::rl::env::{Action, Env, Observation, GRID_ACTIONS, KEYFRAME_ACTIONS};
+use crate::rl::rng::Rng;
 
 /// PPO hyper-parameters; defaults are the reference's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

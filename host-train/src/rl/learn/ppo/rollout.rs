@@ -5,6 +5,7 @@
 use std::time::Instant;
 
 use agent_core::{FoldedF32, Provenance, Scratch};
+use burn::module::Module;
 use burn::tensor::Device;
 use rayon::prelude::*;
 use vo_core::report::MAP_STATS;
