@@ -3,10 +3,10 @@
 #![cfg(feature = "train")]
 
 use burn::tensor::Device;
-use host_train::rl::cartpole::CartPole;
+use host_train::rl::env::cartpole::CartPole;
+use host_train::rl::env::keypoint_task::KeypointTask;
 use host_train::rl::env::Env;
-use host_train::rl::keypoint_task::KeypointTask;
-use host_train::rl::ppo::{PpoConfig, Trainer};
+use host_train::rl::learn::ppo::{PpoConfig, Trainer};
 
 fn cartpole_config(iterations: usize) -> PpoConfig {
     PpoConfig {
@@ -139,8 +139,8 @@ fn imitation_without_an_expert_falls_back_to_ppo() {
     assert!(s.approx_kl.is_finite());
 }
 
-/// The ISSUE's benchmark: mean training return >= 475 (last 20 episodes)
-/// within 200k environment steps. Run with
+/// CartPole-v1 solved: mean training return >= 475 (last 20 episodes)
+/// within 200k environment steps, the algorithm check of the trainer. Run with
 /// `cargo test --release -p host-train --test ppo_learning -- --ignored --nocapture`.
 #[test]
 #[ignore = "long: about a minute in release"]
