@@ -145,26 +145,20 @@ fn claimed_frames_replay(frame_count: u32) -> Vec<u8> {
 #[test]
 fn header_frame_count_beyond_the_data_is_refused_before_allocating() {
     // 4,294,967,295 frames claimed: the host loop used to size its output
-    // buffers from that (412 GB) and abort
-    let err =
-        firmware_sim::host::run_host(&claimed_frames_replay(u32::MAX), &blob(), Config::default())
-            .err();
-    assert_eq!(
-        err,
-        Some(Error::FrameCount {
-            claimed: u32::MAX,
-            max: 1
-        })
-    );
-    assert!(err.unwrap().to_string().contains("4294967295"));
-    // one frame on file, two claimed: a plain truncation, found while reading
+    // buffers from that (412 GB) and abort; now they are sized by what the
+    // file can hold and the missing frame is a typed error, as on the firmware
+    let huge = claimed_frames_replay(u32::MAX);
+    let err = firmware_sim::host::run_host(&huge, &blob(), Config::default()).err();
+    assert_eq!(err, Some(Error::Truncated { record: 2 }));
+    assert_eq!(host_read(&huge), Err(Error::Truncated { record: 2 }));
+    let (_, max) = {
+        let r = ReplayReader::open(SliceSource::new(&huge)).unwrap();
+        (r.header().frame_count, r.header().max_frames_in(huge.len()))
+    };
+    assert_eq!(max, 1);
     assert_eq!(
         firmware_sim::host::run_host(&claimed_frames_replay(2), &blob(), Config::default()).err(),
-        Some(Error::FrameCount { claimed: 2, max: 1 })
-    );
-    assert_eq!(
-        host_read(&claimed_frames_replay(2)),
-        Err(Error::Truncated { record: 2 })
+        Some(Error::Truncated { record: 2 })
     );
     assert_eq!(host_read(&claimed_frames_replay(1)), Ok(1));
 }

@@ -125,21 +125,16 @@ pub struct HostFirmware<'r> {
 
 impl<'r> HostFirmware<'r> {
     /// Open the replay, load the blob and allocate everything. The output
-    /// buffers are sized from the header's frame count only once it is
-    /// known to fit the replay's length ([`Error::FrameCount`] otherwise),
-    /// so a corrupt count cannot ask for gigabytes.
+    /// buffers are sized from the header's frame count capped by what the
+    /// replay's length can hold, so a corrupt count cannot ask for gigabytes.
     pub fn start(replay: &'r [u8], blob: &[u8], config: Config) -> Result<Self, Error> {
         let reader = ReplayReader::open(SliceSource::new(replay))?;
         let header = *reader.header();
-        let max = header.max_frames_in(replay.len());
-        if header.frame_count > max {
-            return Err(Error::FrameCount {
-                claimed: header.frame_count,
-                max,
-            });
-        }
+        // at most as many frames as the file can hold: a corrupt count then
+        // ends in the reader's `Truncated` at the first missing record, as on
+        // the firmware, instead of a buffer sized from the header
+        let n = header.frame_count.min(header.max_frames_in(replay.len())) as usize;
         let model = HostModel::load(blob)?;
-        let n = header.frame_count as usize;
         Ok(Self {
             reader,
             model,

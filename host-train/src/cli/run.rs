@@ -96,8 +96,16 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let stats = args.out.with_extension("stats.csv");
     std::fs::write(&stats, out.stats_csv()).map_err(|e| Error::io(&stats, e))?;
     if out.trajectory.is_empty() && !args.allow_no_tracking {
+        let no_gt = cfg.init == vo_core::InitMode::GroundTruth
+            && (0..out.rows.len()).all(|i| seq.ground_truth(i).is_none());
+        let hint = if no_gt {
+            " (ground-truth initialisation, but these frames have no ground truth: \
+             give --init own for the VO's own two-view initialisation)"
+        } else {
+            ""
+        };
         return Err(Error::InvalidArgument(format!(
-            "{}: the VO never tracked ({} frames processed, {} resets): {} is empty; \
+            "{}: the VO never tracked ({} frames processed, {} resets){hint}: {} is empty; \
              pass --allow-no-tracking to accept such a run",
             dataset.display(),
             out.rows.len(),

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 
 use crate::error::Error;
+use crate::rl::learn::train_config::TrainConfig;
 use crate::rl::session::{self, SessionOptions, CHECKPOINT_FILE};
 
 /// Files of a run directory that mark it as holding a run.
@@ -93,6 +94,8 @@ pub fn check_run_dir(dir: &Path, resume: bool, overwrite: bool) -> Result<(), Er
 /// Run `rlvo train`.
 pub fn run(args: TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     let text = std::fs::read_to_string(&args.config).map_err(|e| Error::io(&args.config, e))?;
+    // bad values first (reported with their line), then the run directory
+    TrainConfig::parse(&text, &args.config)?;
     let out_dir = required_out_dir(&text, &args.config)?;
     check_run_dir(&out_dir, args.resume, args.overwrite)?;
     let summary = session::run(

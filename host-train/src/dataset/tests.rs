@@ -225,9 +225,16 @@ fn tum_without_calibration_uses_freiburg_defaults() {
     let dir = TempDir::new("ds_rgbd_dataset_freiburg3_x");
     tum_fixture(dir.path());
     fs::remove_file(dir.path().join("calibration.txt")).unwrap();
+    // the published calibrations are for 640x480 frames (a principal point
+    // at 320 is outside a smaller image: refused as an absurd calibration)
+    let e = Sequence::open(dir.path(), Some(Format::Tum)).unwrap_err();
+    assert!(matches!(e, Error::InvalidCamera { .. }), "{e:?}");
+    for entry in fs::read_dir(dir.path().join("rgb")).unwrap() {
+        grey(0, 640, 480).write_png(&entry.unwrap().path()).unwrap();
+    }
     let seq = Sequence::open(dir.path(), Some(Format::Tum)).unwrap();
     assert_eq!(seq.camera().fx, 535.4);
-    assert_eq!((seq.camera().width, seq.camera().height), (W, H));
+    assert_eq!((seq.camera().width, seq.camera().height), (640, 480));
     let fr1 = tum_default_camera(1).unwrap();
     assert!(matches!(fr1.distortion, Distortion::RadTan { .. }));
     assert!(tum_default_camera(4).is_none());

@@ -172,7 +172,7 @@ fn bad_evaluation_input_is_a_typed_error() {
     };
     assert!(matches!(
         evaluate(&gt, &still, &EvalConfig::default()),
-        Err(Error::Geometry(_))
+        Err(Error::DegenerateAlignment(_))
     ));
     assert!("sim4".parse::<Alignment>().is_err());
 }
