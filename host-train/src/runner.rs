@@ -5,7 +5,7 @@
 use std::time::Instant;
 
 use vo_core::report::FrameReport;
-use vo_core::{storage_bytes, Camera, Config, Decisions, ImageView, Se3, Stage, Vo};
+use vo_core::{storage_bytes, Camera, Config, Decisions, Failure, ImageView, Se3, Stage, Vo};
 
 use crate::error::{Error, Result};
 use crate::trajectory::Trajectory;
@@ -77,6 +77,8 @@ pub struct FrameRow {
     pub seeds_dropped: u16,
     /// VO processing time (ms, excluding image decoding).
     pub ms: f64,
+    /// Why tracking failed at this frame (see [`FrameReport::failure`]).
+    pub failure: Option<Failure>,
 }
 
 /// Result of a run.
@@ -88,8 +90,81 @@ pub struct RunOutput {
     pub rows: Vec<FrameRow>,
     /// Resets (frames reported `Lost`).
     pub resets: usize,
+    /// Tracking failures (frames where tracking was lost), recovered or not.
+    pub failures: usize,
+    /// Failures recovered by relocalisation in the same map (no reset).
+    pub recovered: usize,
     /// Keyframes inserted.
     pub keyframes: usize,
+}
+
+/// How often one cause stopped tracking.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct CauseCount {
+    /// The cause.
+    pub cause: &'static str,
+    /// Tracking failures with this cause.
+    pub failures: usize,
+    /// Resets (relocalisation gave up) with this cause.
+    pub resets: usize,
+}
+
+/// The causes that occur in `rows`, in check order.
+pub fn cause_counts<'a>(rows: impl IntoIterator<Item = &'a FrameRow>) -> Vec<CauseCount> {
+    let mut c: Vec<CauseCount> = Failure::ALL
+        .iter()
+        .map(|f| CauseCount {
+            cause: f.name(),
+            failures: 0,
+            resets: 0,
+        })
+        .collect();
+    for r in rows {
+        let Some(f) = r.failure else { continue };
+        if let Some(i) = Failure::ALL.iter().position(|&a| a == f) {
+            if r.stage == Stage::Lost {
+                c[i].resets += 1;
+            } else {
+                c[i].failures += 1;
+            }
+        }
+    }
+    c.retain(|c| c.failures + c.resets > 0);
+    c
+}
+
+/// Merge per-sequence cause counts.
+pub fn merge_causes<'a>(counts: impl IntoIterator<Item = &'a [CauseCount]>) -> Vec<CauseCount> {
+    let mut all: Vec<CauseCount> = Failure::ALL
+        .iter()
+        .map(|f| CauseCount {
+            cause: f.name(),
+            failures: 0,
+            resets: 0,
+        })
+        .collect();
+    for cs in counts {
+        for c in cs {
+            if let Some(a) = all.iter_mut().find(|a| a.cause == c.cause) {
+                a.failures += c.failures;
+                a.resets += c.resets;
+            }
+        }
+    }
+    all.retain(|c| c.failures + c.resets > 0);
+    all
+}
+
+/// One line of cause counts: `cause failures/resets, ...` (or `none`).
+pub fn causes_line(counts: &[CauseCount]) -> String {
+    if counts.is_empty() {
+        return "none".into();
+    }
+    counts
+        .iter()
+        .map(|c| format!("{} {}/{}", c.cause, c.failures, c.resets))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 impl RunOutput {
@@ -108,13 +183,38 @@ impl RunOutput {
         self.resets == 0 && !self.trajectory.is_empty()
     }
 
+    /// Failure causes of this run (failures and resets per cause).
+    pub fn causes(&self) -> Vec<CauseCount> {
+        cause_counts(&self.rows)
+    }
+
+    /// The first frame where tracking failed (index and timestamp), if any.
+    pub fn first_failure(&self) -> Option<(usize, f64)> {
+        self.rows
+            .iter()
+            .find(|r| r.failure.is_some())
+            .map(|r| (r.frame, r.timestamp))
+    }
+
+    /// The trajectory up to (excluding) the first tracking failure.
+    pub fn trajectory_before_failure(&self) -> Result<Trajectory> {
+        let Some((_, t)) = self.first_failure() else {
+            return Ok(self.trajectory.clone());
+        };
+        let n = self.trajectory.stamps.partition_point(|&s| s < t);
+        Trajectory::new(
+            self.trajectory.stamps[..n].to_vec(),
+            self.trajectory.poses[..n].to_vec(),
+        )
+    }
+
     /// The per-frame statistics as CSV.
     pub fn stats_csv(&self) -> String {
         let mut s =
-            String::from("frame,timestamp,stage,keyframe,grid_cell_px,tracked,inliers,landmarks,lost,promoted,seeds_dropped,ms\n");
+            String::from("frame,timestamp,stage,keyframe,grid_cell_px,tracked,inliers,landmarks,lost,promoted,seeds_dropped,ms,failure\n");
         for r in &self.rows {
             s += &format!(
-                "{},{:.6},{:?},{},{},{},{},{},{},{},{},{:.3}\n",
+                "{},{:.6},{:?},{},{},{},{},{},{},{},{},{:.3},{}\n",
                 r.frame,
                 r.timestamp,
                 r.stage,
@@ -126,7 +226,8 @@ impl RunOutput {
                 r.lost,
                 r.promoted,
                 r.seeds_dropped,
-                r.ms
+                r.ms,
+                r.failure.map_or("", Failure::name)
             );
         }
         s
@@ -292,8 +393,12 @@ pub fn run_vo(
             promoted: r.promoted,
             seeds_dropped: r.seeds_dropped,
             ms,
+            failure: r.failure,
         });
         out.resets += (r.stage == Stage::Lost) as usize;
+        out.failures += (r.failure.is_some() && r.stage != Stage::Lost) as usize;
+        out.recovered +=
+            (r.stage == Stage::Tracking && r.previous_stage == Stage::Relocalising) as usize;
         out.keyframes += r.keyframe_inserted as usize;
         if r.stage == Stage::Tracking && stamps.last().is_none_or(|&l| t > l) {
             stamps.push(t);

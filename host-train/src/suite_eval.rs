@@ -11,7 +11,9 @@ use vo_core::Config;
 
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig, Stats};
-use crate::runner::{run_vo, DecisionPolicy, FrameSource, RunOutput};
+use crate::runner::{
+    causes_line, merge_causes, run_vo, CauseCount, DecisionPolicy, FrameSource, RunOutput,
+};
 use crate::trajectory::Trajectory;
 
 /// One sequence to run: frames and the ground truth to score against.
@@ -36,12 +38,23 @@ pub struct SequenceResult {
     pub tracked: usize,
     /// Resets (frames reported `Lost`).
     pub resets: usize,
+    /// Tracking failures, recovered or not.
+    pub failures: usize,
+    /// Failures recovered by relocalisation in the same map.
+    pub recovered: usize,
+    /// Failures and resets per cause.
+    pub causes: Vec<CauseCount>,
     /// Keyframes inserted.
     pub keyframes: usize,
     /// No reset and at least one tracked frame ([`RunOutput::completed`]).
     pub completed: bool,
     /// ATE RMSE after Sim3 alignment (m); `None` below 3 tracked frames.
     pub ate_m: Option<f64>,
+    /// Frames before the first tracking failure (all frames without one).
+    pub frames_to_failure: usize,
+    /// ATE RMSE (m, Sim3) over the tracked frames before the first failure,
+    /// as the reference's evaluation counts a failed run; `None` below 3.
+    pub ate_to_failure_m: Option<f64>,
     /// Ground-truth path length over the tracked frames (m).
     pub path_m: Option<f64>,
     /// Median VO time per frame (ms).
@@ -55,14 +68,27 @@ impl SequenceResult {
         let report = (out.trajectory.len() >= 3)
             .then(|| evaluate(ground_truth, &out.trajectory, &EvalConfig::default()).ok())
             .flatten();
+        let before = out.trajectory_before_failure().ok();
+        let ate_to_failure_m = match (&before, out.first_failure()) {
+            (_, None) => report.as_ref().map(|r| r.ate.rmse),
+            (Some(b), Some(_)) if b.len() >= 3 => evaluate(ground_truth, b, &EvalConfig::default())
+                .ok()
+                .map(|r| r.ate.rmse),
+            _ => None,
+        };
         Self {
             sequence: name.to_string(),
             frames: out.rows.len(),
             tracked: out.trajectory.len(),
             resets: out.resets,
+            failures: out.failures,
+            recovered: out.recovered,
+            causes: out.causes(),
             keyframes: out.keyframes,
             completed: out.completed(),
             ate_m: report.as_ref().map(|r| r.ate.rmse),
+            frames_to_failure: out.first_failure().map_or(out.rows.len(), |f| f.0),
+            ate_to_failure_m,
             path_m: report.as_ref().map(|r| r.path_length),
             ms_per_frame: out.median_ms(),
         }
@@ -86,6 +112,14 @@ pub struct Summary {
     pub tracked: usize,
     /// Resets, in all.
     pub resets: usize,
+    /// Tracking failures, in all.
+    pub failures: usize,
+    /// Failures recovered by relocalisation, in all.
+    pub recovered: usize,
+    /// Failures and resets per cause, in all.
+    pub causes: Vec<CauseCount>,
+    /// Median over the sequences of the ATE before the first failure (m).
+    pub median_ate_to_failure_m: Option<f64>,
     /// Keyframes, in all.
     pub keyframes: usize,
     /// Median of the per-sequence median ms/frame.
@@ -105,6 +139,16 @@ impl Summary {
             frames: results.iter().map(|r| r.frames).sum(),
             tracked: results.iter().map(|r| r.tracked).sum(),
             resets: results.iter().map(|r| r.resets).sum(),
+            failures: results.iter().map(|r| r.failures).sum(),
+            recovered: results.iter().map(|r| r.recovered).sum(),
+            causes: merge_causes(results.iter().map(|r| r.causes.as_slice())),
+            median_ate_to_failure_m: Stats::of(
+                &results
+                    .iter()
+                    .filter_map(|r| r.ate_to_failure_m)
+                    .collect::<Vec<_>>(),
+            )
+            .map(|s| s.median),
             keyframes: results.iter().map(|r| r.keyframes).sum(),
             median_ms_per_frame: Stats::of(&ms).map(|s| s.median),
         }
@@ -113,17 +157,21 @@ impl Summary {
     /// One line for logs and under tables.
     pub fn line(&self) -> String {
         format!(
-            "completed {}/{}, median ATE {} ({} evaluated), tracked {}/{} frames, {} resets, {} keyframes, {} ms/frame",
+            "completed {}/{}, median ATE {} ({} evaluated), median ATE to 1st failure {}, tracked {}/{} frames, {} failures ({} recovered, {} resets), {} keyframes, {} ms/frame\ncauses (failures/resets): {}",
             self.completed,
             self.sequences,
             opt_m(self.median_ate_m),
             self.evaluated,
+            opt_m(self.median_ate_to_failure_m),
             self.tracked,
             self.frames,
+            self.failures,
+            self.recovered,
             self.resets,
             self.keyframes,
             self.median_ms_per_frame
-                .map_or("-".into(), |v| format!("{v:.2}"))
+                .map_or("-".into(), |v| format!("{v:.2}")),
+            causes_line(&self.causes)
         )
     }
 }
@@ -135,20 +183,25 @@ fn opt_m(v: Option<f64>) -> String {
 /// The per-sequence results as a markdown table.
 pub fn markdown_table(results: &[SequenceResult]) -> String {
     let mut s = String::from(
-        "| sequence | completed | tracked | resets | keyframes | ATE Sim3 (m) | ms/frame |\n\
-         |---|---|---|---|---|---|---|\n",
+        "| sequence | completed | tracked | failures | recovered | resets | keyframes | ATE Sim3 (m) | frames to 1st failure | ATE to 1st failure (m) | ms/frame | causes (failures/resets) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in results {
         s += &format!(
-            "| {} | {} | {}/{} | {} | {} | {} | {:.2} |\n",
+            "| {} | {} | {}/{} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {} |\n",
             r.sequence,
             if r.completed { "yes" } else { "no" },
             r.tracked,
             r.frames,
+            r.failures,
+            r.recovered,
             r.resets,
             r.keyframes,
             r.ate_m.map_or("-".into(), |v| format!("{v:.4}")),
-            r.ms_per_frame
+            r.frames_to_failure,
+            r.ate_to_failure_m.map_or("-".into(), |v| format!("{v:.4}")),
+            r.ms_per_frame,
+            causes_line(&r.causes)
         );
     }
     s

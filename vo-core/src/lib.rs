@@ -68,7 +68,7 @@ pub use decision::{Decisions, GRID_CELL_SIZES};
 pub use error::Error;
 pub use geometry::{Se3, Sim3, So3, Vec2, Vec3};
 pub use image::ImageView;
-pub use report::{FrameReport, Keypoint, Stage, MAP_STATS};
+pub use report::{Failure, FrameReport, Keypoint, Stage, MAP_STATS};
 pub use rng::Rng;
 pub use umeyama::umeyama;
 pub use vo::{storage_bytes, Vo, MAX_STORAGE_BYTES, STATE_BYTES};

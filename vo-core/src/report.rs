@@ -30,6 +30,55 @@ pub enum Stage {
     Lost,
 }
 
+/// Why tracking failed at a frame: the check that stopped it, in the order
+/// the VO runs them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Failure {
+    /// The frame was blank or saturated (image deviation below `min_image_std`).
+    BadImage,
+    /// The map held fewer than `min_tracked` landmarks before the frame: the
+    /// depth filters did not supply landmarks fast enough (map starvation).
+    MapStarved,
+    /// Fewer than `min_tracked` landmarks tracked, most of the lost ones
+    /// because their prediction left the image.
+    LeftImage,
+    /// Fewer than `min_tracked` landmarks tracked, most of the lost ones
+    /// because KLT did not converge on them.
+    TooFewTracked,
+    /// The motion-only pose optimisation diverged or was degenerate.
+    PoseDiverged,
+    /// Fewer than `min_tracked` inliers after the pose optimisation.
+    TooFewInliers,
+    /// More than `max_lost` landmarks lost against the previous frame.
+    TooManyLost,
+}
+
+impl Failure {
+    /// Every cause, in check order.
+    pub const ALL: [Failure; 7] = [
+        Failure::BadImage,
+        Failure::MapStarved,
+        Failure::LeftImage,
+        Failure::TooFewTracked,
+        Failure::PoseDiverged,
+        Failure::TooFewInliers,
+        Failure::TooManyLost,
+    ];
+
+    /// Short snake-case name (statistics files, tables).
+    pub fn name(self) -> &'static str {
+        match self {
+            Failure::BadImage => "bad_image",
+            Failure::MapStarved => "map_starved",
+            Failure::LeftImage => "left_image",
+            Failure::TooFewTracked => "too_few_tracked",
+            Failure::PoseDiverged => "pose_diverged",
+            Failure::TooFewInliers => "too_few_inliers",
+            Failure::TooManyLost => "too_many_lost",
+        }
+    }
+}
+
 /// A tracked keypoint as the agent sees it.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Keypoint {
@@ -88,6 +137,11 @@ pub struct FrameReport<const K: usize = DEFAULT_KEYPOINTS> {
     pub promoted: u16,
     /// Depth seeds dropped as inconsistent at this frame.
     pub seeds_dropped: u16,
+    /// Why tracking failed: set at the frame tracking was lost (stage
+    /// [`Stage::Relocalising`] after [`Stage::Tracking`]) and again at the
+    /// reset frame ([`Stage::Lost`]) with the cause relocalisation could not
+    /// recover from; `None` on every other frame.
+    pub failure: Option<Failure>,
 }
 
 impl<const K: usize> FrameReport<K> {

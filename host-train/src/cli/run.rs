@@ -13,7 +13,7 @@ use crate::agent_policy::{from_policy_arg, PolicyChoice};
 use crate::dataset::{Format, Sequence};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
-use crate::runner::{run_vo, BuiltinPolicy, DecisionPolicy};
+use crate::runner::{causes_line, run_vo, BuiltinPolicy, DecisionPolicy};
 use crate::suite_eval::{markdown_table, run_all, Item, SequenceResult, Summary};
 use crate::synth::suites::Suite;
 use crate::synth::SynthSequence;
@@ -200,15 +200,18 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let stats = args.out.with_extension("stats.csv");
     std::fs::write(&stats, out.stats_csv()).map_err(|e| Error::io(&stats, e))?;
     println!(
-        "frames {}, tracked {}, resets {}, keyframes {}, median {:.2} ms/frame -> {}, {}",
+        "frames {}, tracked {}, failures {} ({} recovered, {} resets), keyframes {}, median {:.2} ms/frame -> {}, {}",
         out.rows.len(),
         out.trajectory.len(),
+        out.failures,
+        out.recovered,
         out.resets,
         out.keyframes,
         out.median_ms(),
         args.out.display(),
         stats.display()
     );
+    println!("causes (failures/resets): {}", causes_line(&out.causes()));
     if let PolicyChoice::Agent(a) = &policy {
         println!(
             "agent ({}): {} decisions, {:.1} us/decision",
@@ -224,6 +227,27 @@ pub fn run(args: &RunArgs) -> Result<()> {
             &EvalConfig::default(),
         )?;
         println!("{}", report.table());
+        match out.first_failure() {
+            None => println!("no tracking failure"),
+            Some((frame, _)) => {
+                let before = out.trajectory_before_failure()?;
+                let ate = (before.len() >= 3)
+                    .then(|| {
+                        evaluate(
+                            &seq.ground_truth_trajectory(),
+                            &before,
+                            &EvalConfig::default(),
+                        )
+                        .ok()
+                    })
+                    .flatten()
+                    .map_or("-".into(), |r| format!("{:.4} m", r.ate.rmse));
+                println!(
+                    "first tracking failure at frame {frame}: ATE before it {ate} over {} poses",
+                    before.len()
+                );
+            }
+        }
     }
     Ok(())
 }
@@ -350,19 +374,23 @@ fn run_suite(args: &RunArgs, set: &[String]) -> Result<()> {
 
 fn comparison_table(policies: &[PolicyResults]) -> String {
     let mut s = String::from(
-        "| policy | completed | median ATE Sim3 (m) | tracked | resets | keyframes | ms/frame (median) |\n\
-         |---|---|---|---|---|---|---|\n",
+        "| policy | completed | median ATE Sim3 (m) | median ATE to 1st failure (m) | tracked | failures | recovered | resets | keyframes | ms/frame (median) |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
     );
     for p in policies {
         let m = &p.summary;
         s += &format!(
-            "| {} | {}/{} | {} | {}/{} | {} | {} | {} |\n",
+            "| {} | {}/{} | {} | {} | {}/{} | {} | {} | {} | {} | {} |\n",
             p.policy,
             m.completed,
             m.sequences,
             m.median_ate_m.map_or("-".into(), |v| format!("{v:.4}")),
+            m.median_ate_to_failure_m
+                .map_or("-".into(), |v| format!("{v:.4}")),
             m.tracked,
             m.frames,
+            m.failures,
+            m.recovered,
             m.resets,
             m.keyframes,
             m.median_ms_per_frame

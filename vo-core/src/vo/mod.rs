@@ -104,6 +104,7 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
                 residual_ref: 0.0,
                 report: FrameReport::default(),
                 pending: None,
+                failure: None,
                 pts: [Vec3::zeros(); MAX_FEATURES],
                 pxs: [Vec2::zeros(); MAX_FEATURES],
                 vals: [0.0; MAX_FEATURES],

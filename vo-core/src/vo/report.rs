@@ -22,6 +22,7 @@ impl<const K: usize> State<K> {
             r.inliers = 0;
             r.lost = 0;
         }
+        r.failure = None;
         r.frame_index = self.frame;
         r.timestamp = timestamp;
         r.stage = self.stage;

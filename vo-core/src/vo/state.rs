@@ -11,7 +11,7 @@ use crate::error::Error;
 use crate::geometry::{Se3, Vec2, Vec3};
 use crate::patch::KltSettings;
 use crate::pyramid::{Level, LEVELS};
-use crate::report::{FrameReport, Stage};
+use crate::report::{Failure, FrameReport, Stage};
 use crate::rng::Rng;
 
 use super::feature::Feature;
@@ -64,6 +64,9 @@ pub(super) struct State<const K: usize> {
     pub(super) report: FrameReport<K>,
     /// Set between [`Vo::track`] and [`Vo::decide`] at an agent step.
     pub(super) pending: Option<Pending>,
+    /// Cause of the tracking failure being relocalised from (reported again
+    /// at the reset when relocalisation gives up).
+    pub(super) failure: Option<Failure>,
     pub(super) pts: [Vec3; MAX_FEATURES],
     pub(super) pxs: [Vec2; MAX_FEATURES],
     pub(super) vals: [f64; MAX_FEATURES],
@@ -113,6 +116,7 @@ impl<const K: usize> State<K> {
         self.residual = 0.0;
         self.residual_ref = 0.0;
         self.pending = None;
+        self.failure = None;
     }
 
     /// Track one frame; at an agent step leave the keyframe decision open
@@ -133,6 +137,7 @@ impl<const K: usize> State<K> {
         let good = std >= self.cfg.min_image_std;
         let mut kf_inserted = false;
         let mut result = Ok(());
+        let mut failure = None;
         match (self.stage, prev) {
             (Stage::Initialising, _) | (_, None) => {
                 if self.stage != Stage::Initialising {
@@ -154,8 +159,13 @@ impl<const K: usize> State<K> {
                 }
             }
             (Stage::Tracking, Some(prev)) => {
-                match if good { self.track(cur, prev) } else { None } {
-                    Some(inliers) => {
+                let tracked = if good {
+                    self.track(cur, prev)
+                } else {
+                    Err(Failure::BadImage)
+                };
+                match tracked {
+                    Ok(inliers) => {
                         // The frame counts towards frames-since-keyframe
                         // until a keyframe decision resets it.
                         self.frames_since_kf = self.frames_since_kf.saturating_add(1);
@@ -174,10 +184,12 @@ impl<const K: usize> State<K> {
                         );
                         return Ok(());
                     }
-                    None => {
+                    Err(cause) => {
                         self.stage = Stage::Relocalising;
                         self.reloc_tries = 0;
                         self.features.clear();
+                        self.failure = Some(cause);
+                        failure = Some(cause);
                     }
                 }
             }
@@ -187,6 +199,7 @@ impl<const K: usize> State<K> {
                 } else {
                     self.reloc_tries = self.reloc_tries.saturating_add(1);
                     if self.reloc_tries >= self.cfg.max_reloc_tries {
+                        failure = self.failure;
                         self.reset();
                         self.stage = Stage::Lost;
                     }
@@ -206,6 +219,7 @@ impl<const K: usize> State<K> {
             grid_px,
             Decisions::HEURISTIC,
         );
+        self.report.failure = failure;
         self.frame = self.frame.wrapping_add(1);
         result
     }

@@ -1,7 +1,7 @@
 use super::*;
 use crate::config::InitMode;
 use crate::geometry::So3;
-use crate::report::MAX_INV_DEPTH;
+use crate::report::{Failure, MAX_INV_DEPTH};
 use crate::testscene;
 use crate::umeyama;
 
@@ -275,16 +275,24 @@ fn blank_frames_fail_relocalise_then_reset() {
     let blank = std::vec![255u8; 376 * 240];
     let view = ImageView::new(&blank, 376, 240).unwrap();
     let mut stages = std::vec::Vec::new();
+    let mut causes = std::vec::Vec::new();
     for k in 0..7 {
         let gt = testscene::pose(20 + k, 0.08);
-        stages.push(
-            vo.process(view, 0.0, Decisions::HEURISTIC, Some(&gt))
-                .unwrap()
-                .stage,
-        );
+        let r = vo
+            .process(view, 0.0, Decisions::HEURISTIC, Some(&gt))
+            .unwrap();
+        stages.push(r.stage);
+        causes.push(r.failure);
     }
     assert_eq!(stages[0], Stage::Relocalising);
     assert!(stages.contains(&Stage::Lost), "{stages:?}");
+    // the cause is reported where tracking failed and again at the reset,
+    // nowhere else
+    for (s, c) in stages.iter().zip(&causes).skip(1) {
+        let expect = (*s == Stage::Lost).then_some(Failure::BadImage);
+        assert_eq!(*c, expect, "{stages:?} {causes:?}");
+    }
+    assert_eq!(causes[0], Some(Failure::BadImage));
     // a good frame close to the last keyframe relocalises
     let mut vo = new_vo(Config::default());
     let _ = run(&mut vo, 20, 0.08, Decisions::HEURISTIC);

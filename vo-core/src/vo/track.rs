@@ -6,6 +6,7 @@ use crate::depth_filter::{Seed, SeedUpdate};
 use crate::geometry::{Se3, Vec2};
 use crate::optimize::{optimize_pose, reprojection_error};
 use crate::pyramid::{Level, LEVELS};
+use crate::report::Failure;
 
 use super::feature::Kind;
 use super::state::State;
@@ -34,10 +35,13 @@ pub(super) fn epipolar_distance(cam: &Camera, t_c_w: &Se3, seed: &Seed, px: &Vec
 }
 
 impl<const K: usize> State<K> {
-    /// Track the frame; `None` on failure, else whether a keyframe was inserted.
     /// Track the features into `cur`, optimise the pose, update the depth
-    /// filters; the landmark inliers, or `None` when tracking failed.
-    pub(super) fn track(&mut self, cur: &[Level; LEVELS], prev: &[Level; LEVELS]) -> Option<u16> {
+    /// filters; the landmark inliers, or why tracking failed.
+    pub(super) fn track(
+        &mut self,
+        cur: &[Level; LEVELS],
+        prev: &[Level; LEVELS],
+    ) -> Result<u16, Failure> {
         let pred = if self.cfg.motion_prior {
             self.pose * self.velocity
         } else {
@@ -55,14 +59,20 @@ impl<const K: usize> State<K> {
         let cam = self.cam;
         let mut res_sum = 0.0f64;
         let mut res_n = 0usize;
+        // landmarks before the frame, and why the lost ones were lost: the
+        // failure cause when too few remain
+        let (mut map_landmarks, mut left_image, mut klt_lost) = (0usize, 0usize, 0usize);
         self.features.retain_mut(|f| {
             let p3 = match f.kind {
                 Kind::Landmark => f.point,
                 Kind::Seed => f.seed.point_world(),
                 Kind::Init => return false,
             };
+            let landmark = f.kind == Kind::Landmark;
+            map_landmarks += landmark as usize;
             let pred_px = cam.project(&t_c_w_pred.transform(&p3)).unwrap_or(f.px);
             if !cam.is_in_image(&pred_px, -20.0) {
+                left_image += landmark as usize;
                 return false;
             }
             f.px_prev = f.px;
@@ -72,7 +82,10 @@ impl<const K: usize> State<K> {
                     res_n += 1;
                     true
                 }
-                None => false,
+                None => {
+                    klt_lost += landmark as usize;
+                    false
+                }
             }
         });
         self.residual = if res_n > 0 {
@@ -92,8 +105,15 @@ impl<const K: usize> State<K> {
         );
         // motion-only pose optimisation on the landmarks
         let n = self.gather_landmarks();
-        if n < (self.cfg.min_tracked as usize).max(6) {
-            return None;
+        let min_tracked = (self.cfg.min_tracked as usize).max(6);
+        if n < min_tracked {
+            return Err(if map_landmarks < min_tracked {
+                Failure::MapStarved
+            } else if left_image >= klt_lost {
+                Failure::LeftImage
+            } else {
+                Failure::TooFewTracked
+            });
         }
         #[cfg(feature = "trace")]
         {
@@ -111,7 +131,9 @@ impl<const K: usize> State<K> {
                 e[9 * n / 10]
             );
         }
-        let mut t_c_w = self.optimise_gathered(n, &t_c_w_pred)?;
+        let mut t_c_w = self
+            .optimise_gathered(n, &t_c_w_pred)
+            .ok_or(Failure::PoseDiverged)?;
         let outlier = self.cfg.outlier_px;
         // Second chance for the outliers: a poor prediction sends KLT into the
         // wrong minimum on repetitive texture, so track them again from their
@@ -159,8 +181,11 @@ impl<const K: usize> State<K> {
         let lost = self.last_landmarks.saturating_sub(inliers);
         self.report.inliers = inliers;
         self.report.lost = lost;
-        if inliers < self.cfg.min_tracked || lost > self.cfg.max_lost {
-            return None;
+        if inliers < self.cfg.min_tracked {
+            return Err(Failure::TooFewInliers);
+        }
+        if lost > self.cfg.max_lost {
+            return Err(Failure::TooManyLost);
         }
         self.prev_pose = self.pose;
         self.pose = t_c_w.inverse();
@@ -210,7 +235,7 @@ impl<const K: usize> State<K> {
             .filter(|f| f.kind == Kind::Landmark)
             .count() as u16;
         self.last_landmarks = landmarks;
-        Some(inliers)
+        Ok(inliers)
     }
 
     /// Copy the landmarks' world points and pixels into the scratch arrays;
