@@ -72,11 +72,20 @@ pub struct Config {
     /// Structure refinement only for landmarks whose keyframe rays span at
     /// least this angle (degrees).
     pub structure_min_parallax_deg: f64,
-    /// Initialisation: median feature disparity needed (pixels).
+    /// Ground-truth initialisation: a track is well conditioned when its
+    /// rotation-compensated triangulation angle reaches this (degrees); the
+    /// map is built as soon as `init_min_features` tracks are. Parallax, not
+    /// pixel disparity: under forward motion the tracks near the focus of
+    /// expansion barely move while the periphery is long triangulable.
+    pub init_min_parallax_deg: f64,
+    /// Ground-truth initialisation also starts once the median feature
+    /// disparity reaches this (pixels), whatever the parallax: the
+    /// static-camera fallback (a small value initialises on a still camera).
     pub init_min_disparity_px: f64,
-    /// Own (two-view) initialisation: median feature disparity needed
-    /// (pixels); larger than with ground truth because the relative pose
-    /// itself comes from these tracks.
+    /// Own (two-view) initialisation: the model fit is tried once
+    /// `init_min_features` tracks have moved this far (pixels); larger than
+    /// with ground truth because the relative pose itself comes from these
+    /// tracks. The fit then checks the parallax itself.
     pub two_view_min_disparity_px: f64,
     /// Initialisation: features needed.
     pub init_min_features: u16,
@@ -147,6 +156,7 @@ impl Default for Config {
             max_keyframes: 10,
             structure_iterations: 5,
             structure_min_parallax_deg: 3.0,
+            init_min_parallax_deg: 1.5,
             init_min_disparity_px: 25.0,
             two_view_min_disparity_px: 60.0,
             init_min_features: 60,
@@ -204,6 +214,7 @@ impl Config {
             "max_keyframes" => self.max_keyframes = int::<u16>(value)?,
             "structure_iterations" => self.structure_iterations = int::<u8>(value)?,
             "structure_min_parallax_deg" => self.structure_min_parallax_deg = value,
+            "init_min_parallax_deg" => self.init_min_parallax_deg = value,
             "init_min_disparity_px" => self.init_min_disparity_px = value,
             "two_view_min_disparity_px" => self.two_view_min_disparity_px = value,
             "init_min_features" => self.init_min_features = int::<u16>(value)?,
@@ -250,6 +261,7 @@ impl Config {
         "reloc_min_inliers",
         "max_keyframes",
         "structure_iterations",
+        "init_min_parallax_deg",
         "init_min_disparity_px",
         "two_view_min_disparity_px",
         "init_min_features",
@@ -288,6 +300,7 @@ impl Config {
             && [
                 self.huber_px,
                 self.outlier_px,
+                self.init_min_parallax_deg,
                 self.init_min_disparity_px,
                 self.two_view_min_disparity_px,
                 self.structure_min_parallax_deg,

@@ -70,29 +70,34 @@ impl<const K: usize> State<K> {
         for (v, f) in self.vals.iter_mut().zip(self.features.iter()) {
             *v = (f.px - f.px_ref).norm();
         }
-        let disparity = median(&mut self.vals[..n]).unwrap_or(0.0);
-        let needed = if own {
-            self.cfg.two_view_min_disparity_px
-        } else {
-            self.cfg.init_min_disparity_px
-        };
-        if disparity < needed {
-            return Ok(false);
-        }
+        let min_features = self.cfg.init_min_features as usize;
         let mut ok = [false; MAX_FEATURES];
         let (t_0k, n_ok) = if own {
+            // enough tracks that moved far enough for a model fit (the
+            // periphery of forward motion gets there long before the median)
+            let need = self.cfg.two_view_min_disparity_px;
+            if self.vals[..n].iter().filter(|&&d| d >= need).count() < min_features {
+                return Ok(false);
+            }
             match self.two_view(n, &mut ok) {
                 Some(r) => r,
                 None => return Ok(false),
             }
         } else {
+            let disparity = median(&mut self.vals[..n]).unwrap_or(0.0);
             let (Some(gt0), Some(gt)) = (self.init_gt, gt) else {
                 return Ok(false);
             };
-            match self.triangulate_with(&(gt0.inverse() * *gt), n, &mut ok) {
-                Some(r) => r,
-                None => return Ok(false),
+            let min_parallax = self.cfg.init_min_parallax_deg.to_radians();
+            let Some((t, n_ok, n_wide)) =
+                self.triangulate_with(&(gt0.inverse() * *gt), n, &mut ok, min_parallax)
+            else {
+                return Ok(false);
+            };
+            if n_wide < min_features && disparity < self.cfg.init_min_disparity_px {
+                return Ok(false);
             }
+            (t, n_ok)
         };
         if n_ok < self.cfg.init_min_features as usize {
             return Ok(false);
@@ -145,17 +150,21 @@ impl<const K: usize> State<K> {
     /// Triangulate the initialisation tracks with the relative pose `t_0k`
     /// (first frame -> current, from ground truth): points in the first
     /// frame into `pts`, their depths into `vals`, `ok` marks the good ones.
+    /// Returns the pose, the good points and how many of them reach
+    /// `min_parallax` (radians) of triangulation angle.
     pub(super) fn triangulate_with(
         &mut self,
         t_0k: &Se3,
         n: usize,
         ok: &mut [bool; MAX_FEATURES],
-    ) -> Option<(Se3, usize)> {
+        min_parallax: f64,
+    ) -> Option<(Se3, usize, usize)> {
         if !(t_0k.translation.norm() > 1e-9) {
             return None;
         }
         let t_k0 = t_0k.inverse();
         let mut n_ok = 0usize;
+        let mut n_wide = 0usize;
         for (i, f) in self.features.iter().enumerate().take(n) {
             let (Some(f0), Some(fk)) = (self.cam.unproject(&f.px_ref), self.cam.unproject(&f.px))
             else {
@@ -165,10 +174,11 @@ impl<const K: usize> State<K> {
                 continue;
             };
             let p0 = f0 * d;
-            let parallax = f0.dot(&t_0k.rotation.act(&fk)).clamp(-1.0, 1.0);
+            let parallax = libm::acos(f0.dot(&t_0k.rotation.act(&fk)).clamp(-1.0, 1.0));
             let err = reprojection_error(&self.cam, &t_k0, &p0, &f.px).unwrap_or(f64::MAX);
             // the error bound scales with the metric baseline: keep it in pixels
-            if err < 2.0 && libm::acos(parallax) > 0.2f64.to_radians() {
+            if err < 2.0 && parallax > 0.2f64.to_radians() {
+                n_wide += (parallax >= min_parallax) as usize;
                 if let (Some(p), Some(v), Some(o)) =
                     (self.pts.get_mut(i), self.vals.get_mut(n_ok), ok.get_mut(i))
                 {
@@ -179,7 +189,7 @@ impl<const K: usize> State<K> {
                 }
             }
         }
-        Some((*t_0k, n_ok))
+        Some((*t_0k, n_ok, n_wide))
     }
 
     /// Own initialisation: essential matrix or homography (GRIC) with RANSAC

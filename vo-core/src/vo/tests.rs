@@ -453,3 +453,59 @@ fn reset_restarts_initialisation() {
     let r = run(&mut vo, 12, 0.08, Decisions::HEURISTIC);
     assert!(!r.est.is_empty());
 }
+
+/// Frame `k` of a drive straight down the test room along the optical
+/// axis (`step` metres a frame): the driving case, where the tracks near the
+/// focus of expansion barely move.
+fn forward_frame(k: usize, step: f64) -> (Se3, std::vec::Vec<u8>) {
+    let gt = Se3::new(So3::identity(), Vec3::new(0.1, 0.0, step * k as f64));
+    (gt, testscene::render(&testscene::camera(), &gt))
+}
+
+/// First tracking frame and resets over `frames` frames of forward motion.
+fn forward_run(cfg: Config, frames: usize) -> (Option<usize>, usize, Run) {
+    let mut vo = new_vo(cfg);
+    let mut first = None;
+    let mut r = Run {
+        est: std::vec::Vec::new(),
+        truth: std::vec::Vec::new(),
+        resets: 0,
+        keyframes: 0,
+        poses: std::vec::Vec::new(),
+    };
+    for k in 0..frames {
+        let (gt, img) = forward_frame(k, 0.12);
+        let view = ImageView::new(&img, 376, 240).unwrap();
+        let rep = vo
+            .process(view, k as f64 * 0.1, Decisions::HEURISTIC, Some(&gt))
+            .unwrap();
+        r.resets += (rep.stage == Stage::Lost) as usize;
+        if rep.stage == Stage::Tracking {
+            first.get_or_insert(k);
+            r.est.push(rep.pose.translation);
+            r.truth.push(gt.translation);
+        }
+    }
+    (first, r.resets, r)
+}
+
+#[test]
+fn forward_motion_initialises_by_parallax_within_five_frames() {
+    let (first, resets, r) = forward_run(fine_grid(), 30);
+    std::eprintln!(
+        "forward motion: tracking from frame {first:?}, {resets} resets, {} tracked",
+        r.est.len()
+    );
+    assert!(first.is_some_and(|f| f <= 5), "first tracked frame {first:?}");
+    assert_eq!(resets, 0);
+    assert!(r.est.len() >= 24, "tracked {}", r.est.len());
+    let e = ate(&r);
+    assert!(e < 0.03, "ATE {e}");
+    // the median-disparity rule alone starts far later on the same frames
+    let disparity_only = Config {
+        init_min_parallax_deg: 90.0,
+        ..fine_grid()
+    };
+    let (late, _, _) = forward_run(disparity_only, 30);
+    assert!(late.is_none_or(|f| f > 5 + 3), "disparity rule from {late:?}");
+}
