@@ -509,3 +509,47 @@ fn forward_motion_initialises_by_parallax_within_five_frames() {
     let (late, _, _) = forward_run(disparity_only, 30);
     assert!(late.is_none_or(|f| f > 5 + 3), "disparity rule from {late:?}");
 }
+
+#[test]
+fn a_short_blackout_relocalises_in_the_same_map() {
+    // 40 frames tracked, 3 blank frames (a tunnel, a covered lens), then
+    // the trajectory goes on: relocalised against the recent keyframes, no
+    // reset, and one Sim3 fits the poses before and after (same scale)
+    let mut vo = new_vo(fine_grid());
+    let blank = std::vec![255u8; 376 * 240];
+    let (mut before, mut after) = (std::vec::Vec::new(), std::vec::Vec::new());
+    let (mut resets, mut recovered) = (0, 0);
+    for k in 0..70 {
+        let (gt, img) = room_frame(k, 0.08);
+        let dark = (40..43).contains(&k);
+        let img = if dark { &blank } else { &img };
+        let view = ImageView::new(img, 376, 240).unwrap();
+        let rep = vo
+            .process(view, k as f64 * 0.05, Decisions::HEURISTIC, Some(&gt))
+            .unwrap();
+        if k == 40 {
+            assert_eq!(rep.stage, Stage::Relocalising);
+            assert_eq!(rep.failure, Some(Failure::BadImage));
+        }
+        resets += (rep.stage == Stage::Lost) as usize;
+        recovered +=
+            (rep.stage == Stage::Tracking && rep.previous_stage == Stage::Relocalising) as usize;
+        if rep.stage == Stage::Tracking {
+            let side = if k < 40 { &mut before } else { &mut after };
+            side.push((rep.pose.translation, gt.translation));
+        }
+    }
+    assert_eq!(resets, 0);
+    assert_eq!(recovered, 1);
+    assert!(after.len() >= 25, "tracked {} after the blackout", after.len());
+    // the alignment of the frames before the blackout also fits those after
+    let (e, t): (std::vec::Vec<Vec3>, std::vec::Vec<Vec3>) = before.iter().copied().unzip();
+    let s = umeyama(&e, &t, true).unwrap();
+    let err = |v: &[(Vec3, Vec3)]| {
+        let se: f64 = v.iter().map(|(e, t)| (s.transform(e) - t).norm_squared()).sum();
+        libm::sqrt(se / v.len() as f64)
+    };
+    let (eb, ea) = (err(&before), err(&after));
+    std::eprintln!("blackout: ATE before {eb:.4} m, after (same alignment) {ea:.4} m");
+    assert!(ea < 0.05, "after the blackout {ea} m (before {eb} m)");
+}
