@@ -178,7 +178,12 @@ impl<const K: usize> State<K> {
             .iter()
             .filter(|f| f.kind == Kind::Landmark)
             .count() as u16;
-        let lost = self.last_landmarks.saturating_sub(inliers);
+        // landmarks that left the field of view are not lost: under forward
+        // motion at 10 Hz a whole margin of them leaves at every frame
+        let lost = self
+            .last_landmarks
+            .saturating_sub(inliers)
+            .saturating_sub(left_image.min(u16::MAX as usize) as u16);
         self.report.inliers = inliers;
         self.report.lost = lost;
         if inliers < self.cfg.min_tracked {
