@@ -51,6 +51,12 @@ pub struct Config {
     pub klt_anchor_px: f32,
     /// Predict the next pose with constant velocity (else: the last pose).
     pub motion_prior: bool,
+    /// When too few landmarks are tracked, estimate the rotation alone
+    /// (camera centre from the motion prior) from the landmarks and the depth
+    /// seeds at their depth prior: under rotation-dominant motion the map's
+    /// landmarks leave the view and new seeds cannot triangulate, yet their
+    /// bearings still fix the rotation.
+    pub rotation_fallback: bool,
     /// Huber threshold of the pose optimisation (pixels).
     pub huber_px: f64,
     /// Reprojection error above which a landmark is an outlier (pixels).
@@ -146,6 +152,7 @@ impl Default for Config {
             klt_max_residual: 18.0,
             klt_anchor_px: 2.0,
             motion_prior: true,
+            rotation_fallback: true,
             huber_px: 1.5,
             outlier_px: 5.0,
             pose_iterations: 10,
@@ -204,6 +211,7 @@ impl Config {
             "klt_max_residual" => self.klt_max_residual = value as f32,
             "klt_anchor_px" => self.klt_anchor_px = value as f32,
             "motion_prior" => self.motion_prior = value != 0.0,
+            "rotation_fallback" => self.rotation_fallback = value != 0.0,
             "huber_px" => self.huber_px = value,
             "outlier_px" => self.outlier_px = value,
             "pose_iterations" => self.pose_iterations = int::<u8>(value)?,
@@ -252,6 +260,7 @@ impl Config {
         "klt_iterations",
         "klt_max_residual",
         "motion_prior",
+        "rotation_fallback",
         "huber_px",
         "outlier_px",
         "pose_iterations",

@@ -143,6 +143,84 @@ fn gauss_newton(
     t.is_finite().then_some(t)
 }
 
+/// Rotation-only optimisation of `T_cam_world` about the camera centre (the
+/// centre stays where `t_c_w` puts it), same robust cost and two passes as
+/// [`optimize_pose`]. Under rotation-dominant motion the points' depths
+/// barely matter, so points with only a depth prior still fix the rotation.
+pub fn optimize_rotation(
+    cam: &Camera,
+    t_c_w: &Se3,
+    points: &[Vec3],
+    pixels: &[Vec2],
+    huber_px: f64,
+    outlier_px: f64,
+    iterations: u32,
+) -> Option<Se3> {
+    let mut t = *t_c_w;
+    for cut in [f64::INFINITY, outlier_px.max(huber_px)] {
+        let mut cost = pose_cost(cam, &t, points, pixels, huber_px, cut);
+        for _ in 0..iterations {
+            let mut h = [[0.0f64; 3]; 3];
+            let mut g = [0.0f64; 3];
+            let mut used = 0usize;
+            for (p, uv) in points.iter().zip(pixels.iter()) {
+                let pc = t.transform(p);
+                let Some((q, jp)) = cam.project_with_jacobian(&pc) else {
+                    continue;
+                };
+                let r = uv - q;
+                let rn = r.norm();
+                if rn > cut {
+                    continue;
+                }
+                let w = huber_weight(rn, huber_px);
+                // d(pc)/d(w) = -hat(pc) for the left rotation exp(w) * T
+                for row in 0..2 {
+                    let (a, b, c) = (jp[(row, 0)], jp[(row, 1)], jp[(row, 2)]);
+                    let j = [
+                        -(b * -pc.z + c * pc.y),
+                        -(a * pc.z + c * -pc.x),
+                        -(a * -pc.y + b * pc.x),
+                    ];
+                    accumulate(&mut h, &mut g, &j, r[row], w);
+                }
+                used += 1;
+            }
+            if used < 3 {
+                return None;
+            }
+            symmetrize(&mut h);
+            let neg_g = g.map(|v| -v);
+            let mut accepted = None;
+            let mut lambda = 1e-4;
+            for _ in 0..6 {
+                let mut hd = h;
+                for k in 0..3 {
+                    hd[k][k] *= 1.0 + lambda;
+                }
+                let dw = solve_spd(&hd, &neg_g)?;
+                let xi = Vec6::new(0.0, 0.0, 0.0, dw[0], dw[1], dw[2]);
+                let cand = Se3::exp(&xi) * t;
+                let c_new = pose_cost(cam, &cand, points, pixels, huber_px, cut);
+                if c_new <= cost {
+                    accepted = Some((cand, c_new, xi));
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            let Some((cand, c_new, xi)) = accepted else {
+                break;
+            };
+            t = cand;
+            cost = c_new;
+            if xi.norm_squared() < 1e-18 {
+                break;
+            }
+        }
+    }
+    t.is_finite().then_some(t)
+}
+
 /// Reprojection error (pixels) of world point `p` seen at `uv` from `t_c_w`.
 pub fn reprojection_error(cam: &Camera, t_c_w: &Se3, p: &Vec3, uv: &Vec2) -> Option<f64> {
     cam.project(&t_c_w.transform(p)).map(|q| (uv - q).norm())

@@ -496,7 +496,10 @@ fn forward_motion_initialises_by_parallax_within_five_frames() {
         "forward motion: tracking from frame {first:?}, {resets} resets, {} tracked",
         r.est.len()
     );
-    assert!(first.is_some_and(|f| f <= 5), "first tracked frame {first:?}");
+    assert!(
+        first.is_some_and(|f| f <= 5),
+        "first tracked frame {first:?}"
+    );
     assert_eq!(resets, 0);
     assert!(r.est.len() >= 24, "tracked {}", r.est.len());
     let e = ate(&r);
@@ -507,7 +510,10 @@ fn forward_motion_initialises_by_parallax_within_five_frames() {
         ..fine_grid()
     };
     let (late, _, _) = forward_run(disparity_only, 30);
-    assert!(late.is_none_or(|f| f > 5 + 3), "disparity rule from {late:?}");
+    assert!(
+        late.is_none_or(|f| f > 5 + 3),
+        "disparity rule from {late:?}"
+    );
 }
 
 #[test]
@@ -541,15 +547,81 @@ fn a_short_blackout_relocalises_in_the_same_map() {
     }
     assert_eq!(resets, 0);
     assert_eq!(recovered, 1);
-    assert!(after.len() >= 25, "tracked {} after the blackout", after.len());
+    assert!(
+        after.len() >= 25,
+        "tracked {} after the blackout",
+        after.len()
+    );
     // the alignment of the frames before the blackout also fits those after
     let (e, t): (std::vec::Vec<Vec3>, std::vec::Vec<Vec3>) = before.iter().copied().unzip();
     let s = umeyama(&e, &t, true).unwrap();
     let err = |v: &[(Vec3, Vec3)]| {
-        let se: f64 = v.iter().map(|(e, t)| (s.transform(e) - t).norm_squared()).sum();
+        let se: f64 = v
+            .iter()
+            .map(|(e, t)| (s.transform(e) - t).norm_squared())
+            .sum();
         libm::sqrt(se / v.len() as f64)
     };
     let (eb, ea) = (err(&before), err(&after));
     std::eprintln!("blackout: ATE before {eb:.4} m, after (same alignment) {ea:.4} m");
     assert!(ea < 0.05, "after the blackout {ea} m (before {eb} m)");
+}
+
+/// Frame `k` of a move-then-turn: 15 frames sideways and forward (to
+/// initialise), then a turn on the spot at 1.5 degrees a frame.
+fn turn_frame(k: usize) -> Se3 {
+    let m = k.min(15) as f64;
+    let turn = k.saturating_sub(15) as f64 * 1.5f64.to_radians();
+    Se3::new(
+        So3::exp(&Vec3::new(0.0, turn, 0.0)),
+        Vec3::new(0.03 * m, 0.0, 0.04 * m),
+    )
+}
+
+/// Frames tracked, resets and the largest rotation error (degrees).
+fn turn_run(cfg: Config, frames: usize) -> (usize, usize, f64) {
+    let mut vo = new_vo(cfg);
+    let (mut tracked, mut resets, mut worst) = (0, 0, 0.0f64);
+    let mut first: Option<(Se3, Se3)> = None;
+    for k in 0..frames {
+        let gt = turn_frame(k);
+        let img = testscene::render(&testscene::camera(), &gt);
+        let view = ImageView::new(&img, 376, 240).unwrap();
+        let rep = vo
+            .process(view, k as f64 * 0.05, Decisions::HEURISTIC, Some(&gt))
+            .unwrap();
+        resets += (rep.stage == Stage::Lost) as usize;
+        if rep.stage == Stage::Tracking {
+            tracked += 1;
+            // rotation relative to the first tracked frame, estimate vs truth
+            let (e0, g0) = *first.get_or_insert((rep.pose, gt));
+            let de = e0.rotation.inverse() * rep.pose.rotation;
+            let dg = g0.rotation.inverse() * gt.rotation;
+            let err = (dg.inverse() * de).log().norm().to_degrees();
+            worst = worst.max(err);
+        }
+    }
+    (tracked, resets, worst)
+}
+
+#[test]
+fn rotation_only_motion_keeps_tracking_against_the_map() {
+    // 15 + 45 frames: a 67-degree turn, the initial map leaves the view
+    let (tracked, resets, worst) = turn_run(fine_grid(), 60);
+    std::eprintln!(
+        "turn on the spot: tracked {tracked}/60, {resets} resets, rotation error <= {worst:.2} deg"
+    );
+    assert_eq!(resets, 0);
+    assert!(tracked >= 50, "tracked {tracked}");
+    assert!(worst < 2.0, "rotation error {worst} deg");
+    // without the rotation-only fallback the same turn is lost
+    let (t_off, r_off, _) = turn_run(
+        Config {
+            rotation_fallback: false,
+            ..fine_grid()
+        },
+        60,
+    );
+    std::eprintln!("without the fallback: tracked {t_off}/60, {r_off} resets");
+    assert!(r_off > 0 || t_off < tracked, "{t_off} {r_off}");
 }

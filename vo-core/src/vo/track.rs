@@ -4,7 +4,7 @@
 use crate::camera::Camera;
 use crate::depth_filter::{Seed, SeedUpdate};
 use crate::geometry::{Se3, Vec2};
-use crate::optimize::{optimize_pose, reprojection_error};
+use crate::optimize::{optimize_pose, optimize_rotation, reprojection_error};
 use crate::pyramid::{Level, LEVELS};
 use crate::report::Failure;
 
@@ -107,13 +107,14 @@ impl<const K: usize> State<K> {
         let n = self.gather_landmarks();
         let min_tracked = (self.cfg.min_tracked as usize).max(6);
         if n < min_tracked {
-            return Err(if map_landmarks < min_tracked {
+            let cause = if map_landmarks < min_tracked {
                 Failure::MapStarved
             } else if left_image >= klt_lost {
                 Failure::LeftImage
             } else {
                 Failure::TooFewTracked
-            });
+            };
+            return self.track_rotation(&t_c_w_pred, min_tracked).ok_or(cause);
         }
         #[cfg(feature = "trace")]
         {
@@ -241,6 +242,75 @@ impl<const K: usize> State<K> {
             .count() as u16;
         self.last_landmarks = landmarks;
         Ok(inliers)
+    }
+
+    /// The rotation-only fallback (`Config::rotation_fallback`) of a frame
+    /// with too few landmarks: the rotation about the predicted camera centre
+    /// from the tracked landmarks and seeds (at their depth prior). Landmark
+    /// outliers are dropped; the seeds are not updated (no baseline to
+    /// triangulate on). The inliers, or `None` when they do not suffice.
+    fn track_rotation(&mut self, t_c_w_pred: &Se3, min_tracked: usize) -> Option<u16> {
+        if !self.cfg.rotation_fallback {
+            return None;
+        }
+        let mut n = 0usize;
+        for f in self.features.iter() {
+            let p = match f.kind {
+                Kind::Landmark => f.point,
+                Kind::Seed => f.seed.point_world(),
+                Kind::Init => continue,
+            };
+            if let (Some(a), Some(b)) = (self.pts.get_mut(n), self.pxs.get_mut(n)) {
+                *a = p;
+                *b = f.px;
+                n += 1;
+            }
+        }
+        if n < min_tracked {
+            return None;
+        }
+        let cam = self.cam;
+        let outlier = self.cfg.outlier_px;
+        let t_c_w = optimize_rotation(
+            &cam,
+            t_c_w_pred,
+            self.pts.get(..n)?,
+            self.pxs.get(..n)?,
+            self.cfg.huber_px,
+            outlier,
+            self.cfg.pose_iterations as u32,
+        )?;
+        let fits = |f: &super::feature::Feature| {
+            let p = if f.kind == Kind::Landmark {
+                f.point
+            } else {
+                f.seed.point_world()
+            };
+            reprojection_error(&cam, &t_c_w, &p, &f.px).is_some_and(|e| e <= outlier)
+        };
+        let inliers = self.features.iter().filter(|f| fits(f)).count();
+        crate::trace!(
+            "frame {} rotation-only: {} of {} fit",
+            self.frame,
+            inliers,
+            n
+        );
+        if inliers < min_tracked {
+            return None;
+        }
+        self.features
+            .retain(|f| f.kind != Kind::Landmark || fits(f));
+        let inliers = inliers.min(u16::MAX as usize) as u16;
+        self.report.inliers = inliers;
+        self.prev_pose = self.pose;
+        self.pose = t_c_w.inverse();
+        self.velocity = self.prev_pose.inverse() * self.pose;
+        self.last_landmarks = self
+            .features
+            .iter()
+            .filter(|f| f.kind == Kind::Landmark)
+            .count() as u16;
+        Some(inliers)
     }
 
     /// Copy the landmarks' world points and pixels into the scratch arrays;
