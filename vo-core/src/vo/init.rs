@@ -55,8 +55,17 @@ impl<const K: usize> State<K> {
         let top = self.cfg.klt_top_level as usize;
         let maxr = self.cfg.klt_max_residual;
         let anchor = self.cfg.klt_anchor_px;
+        let cam = self.cam;
         self.features.retain_mut(|f| {
-            let pred = f.px;
+            // constant image flow: under forward motion the periphery moves
+            // tens of pixels a frame, beyond KLT's reach from where it was
+            let pred = f.px + (f.px - f.px_prev);
+            let pred = if cam.is_in_image(&pred, 0.0) {
+                pred
+            } else {
+                f.px
+            };
+            f.px_prev = f.px;
             f.track(prev, cur, pred, top, &klt, maxr, anchor).is_some()
         });
         self.init_frames += 1;

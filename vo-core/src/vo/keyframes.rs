@@ -196,7 +196,10 @@ impl<const K: usize> State<K> {
             f.px_ref = f.px;
         }
         self.store_reloc(cur);
-        let (depth, depth_min) = self.depth_stats().unwrap_or((1.0, 0.2));
+        let (depth, depth_min) = self
+            .depth_stats()
+            .unwrap_or((self.scene_depth, 0.2 * self.scene_depth));
+        self.scene_depth = depth;
         let pose = self.pose;
         let cam = self.cam;
         let kf = self.keyframes.last().map(|k| k.id).unwrap_or(0);

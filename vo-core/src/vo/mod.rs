@@ -105,6 +105,7 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
                 report: FrameReport::default(),
                 pending: None,
                 failure: None,
+                scene_depth: 1.0,
                 pts: [Vec3::zeros(); MAX_FEATURES],
                 pxs: [Vec2::zeros(); MAX_FEATURES],
                 vals: [0.0; MAX_FEATURES],

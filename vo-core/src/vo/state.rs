@@ -67,6 +67,9 @@ pub(super) struct State<const K: usize> {
     /// Cause of the tracking failure being relocalised from (reported again
     /// at the reset when relocalisation gives up).
     pub(super) failure: Option<Failure>,
+    /// Median landmark depth at the last keyframe (map units): the depth
+    /// prior of new seeds when the map has no landmark left.
+    pub(super) scene_depth: f64,
     pub(super) pts: [Vec3; MAX_FEATURES],
     pub(super) pxs: [Vec2; MAX_FEATURES],
     pub(super) vals: [f64; MAX_FEATURES],
@@ -117,6 +120,7 @@ impl<const K: usize> State<K> {
         self.residual_ref = 0.0;
         self.pending = None;
         self.failure = None;
+        self.scene_depth = 1.0;
     }
 
     /// Track one frame; at an agent step leave the keyframe decision open

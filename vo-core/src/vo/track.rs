@@ -253,6 +253,14 @@ impl<const K: usize> State<K> {
         if !self.cfg.rotation_fallback {
             return None;
         }
+        // only where rotation dominates: the predicted translation must move
+        // the scene less than the predicted rotation does (or hardly at all);
+        // otherwise this would be dead reckoning on the motion prior
+        let shift = self.velocity.translation.norm() / self.scene_depth.max(1e-6);
+        let turn = self.velocity.rotation.log().norm();
+        if !(shift <= (0.5 * turn).max(2.0 * self.px_angle)) {
+            return None;
+        }
         let mut n = 0usize;
         for f in self.features.iter() {
             let p = match f.kind {
