@@ -3,7 +3,8 @@
 //! Datasets and trajectory files ([`dataset`], [`trajectory`]), evaluation
 //! ([`eval`]), synthetic worlds and sequences ([`synth`]), the VO runner
 //! ([`runner`]) and its many-sequence scoreboard ([`suite_eval`]), the
-//! heuristic grid search ([`grid_search`]), reinforcement learning of the
+//! heuristic grid search ([`grid_search`]), the study of policies on the
+//! held-out sets ([`study`]), reinforcement learning of the
 //! agent ([`rl`]), and the `rlvo` CLI's commands ([`cli`]).
 #![forbid(unsafe_code)]
 
@@ -18,6 +19,7 @@ pub mod plot;
 pub mod replay_frames;
 pub mod rl;
 pub mod runner;
+pub mod study;
 pub mod suite_eval;
 pub mod synth;
 #[cfg(test)]

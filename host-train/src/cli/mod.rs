@@ -7,6 +7,7 @@ pub mod grid_search;
 pub mod plot;
 pub mod record;
 pub mod run;
+pub mod study;
 pub mod synth;
 
 use clap::{Parser, Subcommand};
@@ -62,6 +63,9 @@ pub enum Command {
     /// Grid search of the VO heuristic's thresholds on procedural training
     /// sequences; writes the best configuration (TOML + JSON).
     GridSearch(grid_search::GridSearchArgs),
+    /// Policies (agent blobs and rules) on every held-out set with the
+    /// reference's protocol; writes the study document.
+    Study(study::StudyArgs),
 }
 
 /// Run the parsed command line.
@@ -85,6 +89,7 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::Firmware(a) => firmware::run(&a)?,
         Command::Record(a) => record::run(&a)?,
         Command::GridSearch(a) => grid_search::run(&a)?,
+        Command::Study(a) => study::run(&a)?,
     }
     Ok(())
 }
