@@ -124,9 +124,8 @@ impl StudyConfig {
     /// Read and check a study file.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let cfg: StudyConfig = toml::from_str(&text).map_err(|e| {
-            Error::InvalidArgument(format!("{}: {}", path.display(), e.message()))
-        })?;
+        let cfg: StudyConfig = toml::from_str(&text)
+            .map_err(|e| Error::InvalidArgument(format!("{}: {}", path.display(), e.message())))?;
         cfg.check()
             .map_err(|m| Error::InvalidArgument(format!("{}: {m}", path.display())))?;
         Ok(cfg)
@@ -188,7 +187,8 @@ pub fn prepare(cfg: &StudyConfig) -> Result<Vec<Prepared>> {
             let set = overrides(p.config.as_deref(), &p.set)?;
             let what = |e: Error| Error::InvalidArgument(format!("policy `{}`: {e}", p.name));
             let (config, decider) = if p.policy == "random" {
-                let (c, _) = config_and_policy("heuristic-svo", &cfg.study.init, &set).map_err(what)?;
+                let (c, _) =
+                    config_and_policy("heuristic-svo", &cfg.study.init, &set).map_err(what)?;
                 (c, Decider::Random)
             } else {
                 match config_and_choice(&p.policy, &cfg.study.init, &set).map_err(what)? {
@@ -456,7 +456,12 @@ fn evaluate_job(
         runs.push(PolicyRun {
             result: SequenceResult::of(&job.name, &ground_truth, &out),
             frames_until_failure: until,
-            ate_to_failure_m: prefix_ate(&ground_truth, &out.trajectory, &ground_truth.stamps, until),
+            ate_to_failure_m: prefix_ate(
+                &ground_truth,
+                &out.trajectory,
+                &ground_truth.stamps,
+                until,
+            ),
             prefix_ate_m: None,
             usage,
             decide_us: if rec.agent_steps.is_empty() {

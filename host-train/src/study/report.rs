@@ -99,8 +99,16 @@ fn summary(r: &StudyResult) -> String {
         s += &format!("| {} |", set.name);
         let means = prefix_means(set, r.policies.len());
         for (p, m) in means.iter().enumerate() {
-            let done = set.sequences.iter().filter(|q| q.runs[p].result.completed).count();
-            let kf: usize = set.sequences.iter().map(|q| q.runs[p].result.keyframes).sum();
+            let done = set
+                .sequences
+                .iter()
+                .filter(|q| q.runs[p].result.completed)
+                .count();
+            let kf: usize = set
+                .sequences
+                .iter()
+                .map(|q| q.runs[p].result.keyframes)
+                .sum();
             s += &format!(" {done}/{} / {} / {kf} |", set.sequences.len(), m4(*m));
         }
         s += "\n";
@@ -153,7 +161,12 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
     let mut rows = Vec::new();
     let mut ok = true;
     for set in &sets {
-        let c = |p: usize| set.sequences.iter().filter(|q| q.runs[p].result.completed).count();
+        let c = |p: usize| {
+            set.sequences
+                .iter()
+                .filter(|q| q.runs[p].result.completed)
+                .count()
+        };
         ok &= c(a) >= c(b);
         rows.push(format!("{} {} vs {}", set.name, c(a), c(b)));
     }
@@ -213,7 +226,11 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
             .sum()
     };
     let (ka, kb) = (kf(a), kf(b));
-    let fewer = if kb == 0 { 0.0 } else { 1.0 - ka as f64 / kb as f64 };
+    let fewer = if kb == 0 {
+        0.0
+    } else {
+        1.0 - ka as f64 / kb as f64
+    };
     s += &format!(
         "| >= 20 % fewer keyframes | {ka} vs {kb} ({:.0} % fewer) | {} |\n",
         100.0 * fewer,
@@ -251,7 +268,11 @@ fn set_section(r: &StudyResult, set: &SetResult) -> String {
     for q in &set.sequences {
         s += &format!("| {} |", q.name);
         for run in &q.runs {
-            let v = run.result.completed.then_some(run.ate_to_failure_m).flatten();
+            let v = run
+                .result
+                .completed
+                .then_some(run.ate_to_failure_m)
+                .flatten();
             s += &format!(" {} |", m4(v));
         }
         s += "\n";
@@ -264,10 +285,17 @@ fn set_section(r: &StudyResult, set: &SetResult) -> String {
         s + "\n"
     };
     s += &row("average", &|p| {
-        let v: Vec<f64> = set.sequences.iter().filter_map(|q| {
-            let run = &q.runs[p];
-            run.result.completed.then_some(run.ate_to_failure_m).flatten()
-        }).collect();
+        let v: Vec<f64> = set
+            .sequences
+            .iter()
+            .filter_map(|q| {
+                let run = &q.runs[p];
+                run.result
+                    .completed
+                    .then_some(run.ate_to_failure_m)
+                    .flatten()
+            })
+            .collect();
         if v.len() == set.sequences.len() {
             m4(mean(&v))
         } else {
@@ -275,14 +303,26 @@ fn set_section(r: &StudyResult, set: &SetResult) -> String {
         }
     });
     s += &row("completed", &|p| {
-        let c = set.sequences.iter().filter(|q| q.runs[p].result.completed).count();
+        let c = set
+            .sequences
+            .iter()
+            .filter(|q| q.runs[p].result.completed)
+            .count();
         format!("{c}/{}", set.sequences.len())
     });
     s += &row("keyframes", &|p| {
-        set.sequences.iter().map(|q| q.runs[p].result.keyframes).sum::<usize>().to_string()
+        set.sequences
+            .iter()
+            .map(|q| q.runs[p].result.keyframes)
+            .sum::<usize>()
+            .to_string()
     });
     s += &row("ms/frame (median)", &|p| {
-        let mut v: Vec<f64> = set.sequences.iter().map(|q| q.runs[p].result.ms_per_frame).collect();
+        let mut v: Vec<f64> = set
+            .sequences
+            .iter()
+            .map(|q| q.runs[p].result.ms_per_frame)
+            .collect();
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).map_or("-".into(), |m| format!("{m:.2}"))
     });
@@ -314,7 +354,11 @@ fn set_section(r: &StudyResult, set: &SetResult) -> String {
     for q in &set.sequences {
         s += &format!("| {} |", q.name);
         for run in &q.runs {
-            s += &format!(" {} ({}) |", m4(run.ate_to_failure_m), run.frames_until_failure);
+            s += &format!(
+                " {} ({}) |",
+                m4(run.ate_to_failure_m),
+                run.frames_until_failure
+            );
         }
         s += "\n";
     }
@@ -333,7 +377,11 @@ fn set_section(r: &StudyResult, set: &SetResult) -> String {
         for q in &set.sequences {
             u.add(&q.runs[p].usage);
         }
-        s += &format!("| {name} | {} | {} |", u.steps, pct(u.keyframe_yes, u.steps));
+        s += &format!(
+            "| {name} | {} | {} |",
+            u.steps,
+            pct(u.keyframe_yes, u.steps)
+        );
         for c in u.cells {
             s += &format!(" {} |", pct(c, u.steps));
         }

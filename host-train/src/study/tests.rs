@@ -21,8 +21,14 @@ fn hard_seeds_are_outside_training_and_validation() {
     for k in (0..64).chain([HARD_MAX - 1]) {
         let (w, seed) = (hard_world(k), hard_seed(k));
         assert!(seed >= HARD_SEED_BASE);
-        assert!(SynthSpec::training(w, seed, 10).is_err(), "{seed}: training");
-        assert!(SynthSpec::validation(w, seed, 10).is_err(), "{seed}: validation");
+        assert!(
+            SynthSpec::training(w, seed, 10).is_err(),
+            "{seed}: training"
+        );
+        assert!(
+            SynthSpec::validation(w, seed, 10).is_err(),
+            "{seed}: validation"
+        );
         assert!(!hard::is_training_or_validation_seed(seed));
     }
     assert!(hard_specs(HARD_MAX + 1, 100).is_err());
@@ -45,7 +51,11 @@ fn hard_seeds_are_outside_training_and_validation() {
             let int = |k: &str, d: i64| synth.get(k).and_then(|v| v.as_integer()).unwrap_or(d);
             let v0 = int("validation_seed", TRAIN_SEED_END as i64) as u64;
             let v1 = v0 + int("validation_sequences", 8) as u64;
-            assert!(v1 <= HARD_SEED_BASE, "{}: validation reaches {v1}", path.display());
+            assert!(
+                v1 <= HARD_SEED_BASE,
+                "{}: validation reaches {v1}",
+                path.display()
+            );
             if let Some(t) = synth.get("train_seeds").and_then(|t| t.as_array()) {
                 let end = t[1].as_integer().unwrap() as u64;
                 assert!(end <= TRAIN_SEED_END, "{}", path.display());
@@ -55,13 +65,20 @@ fn hard_seeds_are_outside_training_and_validation() {
     }
     assert!(checked >= 3, "found only {checked} configs with [vo.synth]");
     // and every suite seed differs from every hard seed
-    let hard: Vec<u64> = hard_specs(64, 10).unwrap().iter().map(|(_, s)| s.seed).collect();
+    let hard: Vec<u64> = hard_specs(64, 10)
+        .unwrap()
+        .iter()
+        .map(|(_, s)| s.seed)
+        .collect();
     match data() {
         Some(d) => {
             for suite in Suite::ALL {
                 for (name, spec) in suite.specs(&d).unwrap() {
                     assert!(spec.seed >= SUITE_SEED_BASE, "{name}");
-                    assert!(spec.seed < SUITE_SEED_BASE + hard::SUITE_SEED_SPAN, "{name}");
+                    assert!(
+                        spec.seed < SUITE_SEED_BASE + hard::SUITE_SEED_SPAN,
+                        "{name}"
+                    );
                     assert!(!hard.contains(&spec.seed), "{name}");
                 }
             }
@@ -108,7 +125,8 @@ fn failure_prefix_and_usage_follow_the_rows() {
     assert_eq!(prefix(&est, &stamps, 0).len(), 0);
     assert_eq!(prefix(&est, &stamps, 10).len(), 6);
     // agent steps at frames 1, 2, 3, 4 (and a stamp no row has)
-    let u = ActionUsage::of(&rows, &[0.1, 0.2, 0.3, 0.35, 0.4]);
+    let t = |i: usize| rows[i].timestamp;
+    let u = ActionUsage::of(&rows, &[t(1), t(2), t(3), 0.35, t(4)]);
     assert_eq!(u.steps, 4);
     assert_eq!(u.keyframe_yes, 1, "frame 3");
     assert_eq!(u.cells, [1, 2, 0, 0, 0]);
@@ -148,7 +166,11 @@ fn study_files_are_checked() {
             assert!(PathBuf::from("..").join(c).is_file(), "{}", c.display());
         }
         if p.policy.contains('/') {
-            assert!(PathBuf::from("..").join(&p.policy).is_file(), "{}", p.policy);
+            assert!(
+                PathBuf::from("..").join(&p.policy).is_file(),
+                "{}",
+                p.policy
+            );
         }
     }
 }
@@ -196,7 +218,11 @@ fn study_end_to_end_on_a_tiny_subset() {
         .map(|e| e.unwrap().file_name())
         .collect();
     assert_eq!(leftovers.len(), 1, "only the document: {leftovers:?}");
-    for h in ["## Summary", "## Targets: agent int8 against SVO grid", "## hard-random"] {
+    for h in [
+        "## Summary",
+        "## Targets: agent int8 against SVO grid",
+        "## hard-random",
+    ] {
         assert!(md.contains(h), "{h}\n{md}");
     }
     let cfg = StudyConfig::load(&cfg_path).unwrap();
@@ -282,11 +308,26 @@ fn study_end_to_end_on_a_tiny_subset() {
             _ => {}
         }
     }
+    // (JSON text keeps f64 to about 1e-16 relative, not bit for bit)
+    fn close(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+        use serde_json::Value::{Array, Number, Object};
+        match (a, b) {
+            (Number(x), Number(y)) => {
+                let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+                (x - y).abs() <= 1e-12 * x.abs().max(y.abs())
+            }
+            (Array(x), Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(p, q)| close(p, q)),
+            (Object(x), Object(y)) => {
+                x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| close(v, w)))
+            }
+            _ => a == b,
+        }
+    }
     let mut first: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let mut second = serde_json::to_value(&r).unwrap();
     untimed(&mut first);
     untimed(&mut second);
-    assert_eq!(first, second);
+    assert!(close(&first, &second), "the two runs differ");
     let _ = std::fs::remove_dir_all(&dir);
 }
