@@ -309,6 +309,8 @@ pub struct StudyResult {
     pub policies: Vec<String>,
     /// Whether each takes part in the common prefix.
     pub prefix: Vec<bool>,
+    /// Whether each is a learned agent (a blob).
+    pub learned: Vec<bool>,
     /// Index of the agent the targets are checked for.
     pub agent: Option<usize>,
     /// Index of the baseline of the targets.
@@ -531,6 +533,10 @@ pub fn run(cfg: &StudyConfig, jobs: usize, progress: bool) -> Result<StudyResult
     Ok(StudyResult {
         policies: cfg.policy.iter().map(|p| p.name.clone()).collect(),
         prefix: cfg.policy.iter().map(|p| p.prefix).collect(),
+        learned: policies
+            .iter()
+            .map(|p| matches!(p.decider, Decider::Agent(_)))
+            .collect(),
         agent: index(&cfg.study.agent),
         reference: index(&cfg.study.reference),
         init: cfg.study.init.clone(),

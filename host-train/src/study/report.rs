@@ -68,7 +68,8 @@ pub fn markdown(r: &StudyResult, prov: &Provenance) -> String {
           completed sequences (\"-\": failed). The common-prefix ATE scores every policy on \
           the frames before the first failure of any of the prefix policies, so a policy \
           that fails early is not rewarded with a short, easy prefix. ms/frame is the VO's \
-          median time per frame (the policy's own time is the µs/decision column). None \
+          median wall time per frame (the policy's own time is the µs/decision column), \
+          measured while the host ran other work: only large differences mean anything. None \
           of these sets is used for training, tuning, grid search or checkpoint \
           selection.\n\n";
     let prefix: Vec<&str> = r
@@ -113,6 +114,22 @@ fn summary(r: &StudyResult) -> String {
         }
         s += "\n";
     }
+    // a learned head that never varies is a finding, not a detail
+    for (p, name) in r.policies.iter().enumerate().filter(|(p, _)| r.learned[*p]) {
+        let mut u = super::ActionUsage::default();
+        for q in r.sets.iter().flat_map(|x| &x.sequences) {
+            u.add(&q.runs[p].usage);
+        }
+        if let Some(k) = u.cells.iter().position(|&c| c > 0 && c == u.steps) {
+            s += &format!(
+                "\n{name}: the grid head is constant, {} px on all {} agent steps of the study.\n",
+                GRID_CELL_SIZES[k], u.steps
+            );
+        }
+        if u.steps > 0 && (u.keyframe_yes == 0 || u.keyframe_yes == u.steps) {
+            s += &format!("\n{name}: the keyframe head is constant over the study.\n");
+        }
+    }
     for set in r.sets.iter().filter(|x| x.skipped.is_some()) {
         s += &format!(
             "\n{}: {}",
@@ -137,6 +154,15 @@ fn prefix_means(set: &SetResult, n: usize) -> Vec<Option<f64>> {
             mean(&v)
         })
         .collect()
+}
+
+/// A relative change as "12 % higher" / "12 % lower".
+fn change(rel: f64) -> String {
+    if rel >= 0.0 {
+        format!("{:.0} % higher", 100.0 * rel)
+    } else {
+        format!("{:.0} % lower", -100.0 * rel)
+    }
 }
 
 fn verdict(ok: bool) -> &'static str {
@@ -193,11 +219,11 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
             let ratio = ma / mb;
             worst_ok &= ratio <= 1.05;
             per_set.push(format!(
-                "{} {:.4} vs {:.4} ({:+.0} %, n={})",
+                "{} {:.4} vs {:.4} ({}, n={})",
                 set.name,
                 ma,
                 mb,
-                100.0 * (ratio - 1.0),
+                change(ratio - 1.0),
                 va.len()
             ));
         }
@@ -206,8 +232,8 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
         (Some(ma), Some(mb)) => {
             let lower = 1.0 - ma / mb;
             s += &format!(
-                "| mean common-prefix ATE >= 15 % lower overall | {ma:.4} vs {mb:.4} m ({:.0} % lower, {} sequences) | {} |\n",
-                100.0 * lower,
+                "| mean common-prefix ATE >= 15 % lower overall | {ma:.4} vs {mb:.4} m ({}, {} sequences) | {} |\n",
+                change(-lower),
                 all_a.len(),
                 verdict(lower >= 0.15)
             );

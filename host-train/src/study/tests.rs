@@ -286,6 +286,18 @@ fn study_end_to_end_on_a_tiny_subset() {
             }
         }
     }
+    // only the blob is learned; a constant learned grid head is called out
+    assert_eq!(r.learned, [false, false, false, false, false, false, true]);
+    let mut agent = ActionUsage::default();
+    for q in r.sets.iter().flat_map(|s| &s.sequences) {
+        agent.add(&q.runs[6].usage);
+    }
+    let constant = agent.cells.iter().any(|&c| c > 0 && c == agent.steps);
+    assert_eq!(
+        md.contains("agent int8: the grid head is constant"),
+        constant,
+        "{agent:?}"
+    );
     // random draws both keyframe decisions and several cells over the study
     let mut u = ActionUsage::default();
     for s in &r.sets {
