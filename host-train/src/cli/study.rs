@@ -1,11 +1,13 @@
 //! `rlvo study`: the policies of a study file on every held-out set, written
-//! to one markdown document (`docs/results/study.md` by default).
+//! to one markdown document (`docs/results/study.md` by default), atomically
+//! ([`crate::atomic_file`]).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args;
 
+use crate::atomic_file::write_atomic;
 use crate::error::{Error, Result};
 use crate::study::report::{markdown, Provenance};
 use crate::study::{run as run_study, StudyConfig};
@@ -28,22 +30,6 @@ pub struct StudyArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-}
-
-/// Write `bytes` to `path` through a temporary file beside it, so a reader
-/// never sees a half-written file and a failed run leaves the old one.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    }
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(format!(".tmp{}", std::process::id()));
-    let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
 }
 
 /// The commit of the working tree (`+changes` when it has uncommitted

@@ -26,9 +26,9 @@ use vo_core::report::FrameReport;
 use vo_core::{Config, Decisions, GRID_CELL_SIZES};
 
 use crate::agent_policy::{AgentPolicy, PolicyChoice};
-use crate::cli::run::{config_and_choice, config_and_policy, overrides};
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
+use crate::run_config::{config_and_choice, config_and_policy, overrides};
 use crate::runner::{run_vo, BuiltinPolicy, DecisionPolicy, RenderedFrames};
 use crate::suite_eval::SequenceResult;
 use crate::synth::rng::{mix64, Rng};
@@ -324,7 +324,7 @@ pub struct StudyResult {
 }
 
 enum Source {
-    Synth(SynthSpec),
+    Synth(Box<SynthSpec>),
     Dataset(PathBuf),
 }
 
@@ -365,7 +365,7 @@ fn plan(s: &StudySection) -> Result<(Vec<SetResult>, Vec<Job>, Vec<u64>)> {
             jobs.push(Job {
                 set: k,
                 name,
-                source: Source::Synth(spec),
+                source: Source::Synth(Box::new(spec)),
             });
         }
     }
@@ -389,7 +389,7 @@ fn plan(s: &StudySection) -> Result<(Vec<SetResult>, Vec<Job>, Vec<u64>)> {
             jobs.push(Job {
                 set: k,
                 name,
-                source: Source::Synth(spec),
+                source: Source::Synth(Box::new(spec)),
             });
         }
     }
@@ -438,7 +438,9 @@ fn evaluate_job(
     bar: &indicatif::ProgressBar,
 ) -> Result<SequenceRecord> {
     let frames = match &job.source {
-        Source::Synth(spec) => RenderedFrames::new(&SynthSequence::new(spec.clone())?, max_frames)?,
+        Source::Synth(spec) => {
+            RenderedFrames::new(&SynthSequence::new((**spec).clone())?, max_frames)?
+        }
         Source::Dataset(dir) => RenderedFrames::new(&Sequence::open(dir, None)?, max_frames)?,
     };
     let ground_truth = frames.ground_truth()?;
