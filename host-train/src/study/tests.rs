@@ -34,34 +34,40 @@ fn hard_seeds_are_outside_training_and_validation() {
     assert!(hard_specs(HARD_MAX + 1, 100).is_err());
     // every training/validation range a shipped config names lies below
     let mut checked = 0;
-    for dir in ["../configs", "../models"] {
-        for entry in std::fs::read_dir(dir).unwrap() {
+    let mut dirs = vec![PathBuf::from("../configs"), PathBuf::from("../models")];
+    let mut files = Vec::new();
+    while let Some(dir) = dirs.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
-            if path.extension().is_none_or(|e| e != "toml") {
-                continue;
+            if path.is_dir() {
+                dirs.push(path);
+            } else if path.extension().is_some_and(|e| e == "toml") {
+                files.push(path);
             }
-            let doc: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
-            let Some(synth) = doc
-                .get("vo")
-                .and_then(|v| v.get("synth"))
-                .and_then(|s| s.as_table())
-            else {
-                continue;
-            };
-            let int = |k: &str, d: i64| synth.get(k).and_then(|v| v.as_integer()).unwrap_or(d);
-            let v0 = int("validation_seed", TRAIN_SEED_END as i64) as u64;
-            let v1 = v0 + int("validation_sequences", 8) as u64;
-            assert!(
-                v1 <= HARD_SEED_BASE,
-                "{}: validation reaches {v1}",
-                path.display()
-            );
-            if let Some(t) = synth.get("train_seeds").and_then(|t| t.as_array()) {
-                let end = t[1].as_integer().unwrap() as u64;
-                assert!(end <= TRAIN_SEED_END, "{}", path.display());
-            }
-            checked += 1;
         }
+    }
+    for path in files {
+        let doc: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
+        let Some(synth) = doc
+            .get("vo")
+            .and_then(|v| v.get("synth"))
+            .and_then(|s| s.as_table())
+        else {
+            continue;
+        };
+        let int = |k: &str, d: i64| synth.get(k).and_then(|v| v.as_integer()).unwrap_or(d);
+        let v0 = int("validation_seed", TRAIN_SEED_END as i64) as u64;
+        let v1 = v0 + int("validation_sequences", 8) as u64;
+        assert!(
+            v1 <= HARD_SEED_BASE,
+            "{}: validation reaches {v1}",
+            path.display()
+        );
+        if let Some(t) = synth.get("train_seeds").and_then(|t| t.as_array()) {
+            let end = t[1].as_integer().unwrap() as u64;
+            assert!(end <= TRAIN_SEED_END, "{}", path.display());
+        }
+        checked += 1;
     }
     assert!(checked >= 3, "found only {checked} configs with [vo.synth]");
     // and every suite seed differs from every hard seed
