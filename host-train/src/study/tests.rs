@@ -107,6 +107,7 @@ fn row(frame: usize, stage: Stage, keyframe: bool, cell: u16) -> FrameRow {
         promoted: 0,
         seeds_dropped: 0,
         ms: 1.0,
+        failure: None,
     }
 }
 
