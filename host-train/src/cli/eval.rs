@@ -51,6 +51,11 @@ pub struct EvalArgs {
     /// Write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Per-frame statistics of the run (`<out>.stats.csv` of `rlvo run`):
+    /// also report the ATE before the first tracking failure and the frames
+    /// until it.
+    #[arg(long)]
+    pub stats: Option<PathBuf>,
 }
 
 impl EvalArgs {
@@ -121,11 +126,67 @@ pub fn run(args: &EvalArgs) -> Result<EvalReport> {
     let est = load_estimate(&args.est, args.format, args.est_times.as_deref())?;
     let report = evaluate(&gt, &est, &args.config())?;
     println!("{}", report.table());
+    if let Some(stats) = &args.stats {
+        match first_failure(stats)? {
+            None => println!("no tracking failure ({})", stats.display()),
+            Some((frame, t)) => {
+                let n = est.stamps.partition_point(|&s| s < t);
+                let before = Trajectory::new(est.stamps[..n].to_vec(), est.poses[..n].to_vec())?;
+                let ate = (before.len() >= 3)
+                    .then(|| evaluate(&gt, &before, &args.config()).ok())
+                    .flatten()
+                    .map_or("-".into(), |r| format!("{:.4} m", r.ate.rmse));
+                println!(
+                    "first tracking failure at frame {frame}: ATE before it {ate} over {n} poses"
+                );
+            }
+        }
+    }
     if let Some(out) = &args.json {
         write_json(out, &report)?;
         println!("wrote {}", out.display());
     }
     Ok(report)
+}
+
+/// The first frame of a `rlvo run` statistics file whose `failure` column is
+/// set: (frame, timestamp), or `None` when tracking never failed.
+pub fn first_failure(path: &Path) -> Result<Option<(usize, f64)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let bad = |line: usize, what: &str| {
+        Error::InvalidArgument(format!("{}: line {line}: {what}", path.display()))
+    };
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| {
+        header.iter().position(|h| *h == name).ok_or_else(|| {
+            bad(
+                1,
+                &format!("no `{name}` column (not a `rlvo run` stats file)"),
+            )
+        })
+    };
+    let (fc, tc, xc) = (col("frame")?, col("timestamp")?, col("failure")?);
+    for (i, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != header.len() {
+            return Err(bad(
+                i + 2,
+                &format!("{} fields, expected {}", cells.len(), header.len()),
+            ));
+        }
+        if cells[xc].is_empty() {
+            continue;
+        }
+        let frame = cells[fc]
+            .parse()
+            .map_err(|_| bad(i + 2, "frame is not a count"))?;
+        let t: f64 = cells[tc]
+            .parse()
+            .map_err(|_| bad(i + 2, "timestamp is not a number"))?;
+        return Ok(Some((frame, t)));
+    }
+    Ok(None)
 }
 
 /// Write a report as pretty JSON.
@@ -135,4 +196,31 @@ pub fn write_json(out: &Path, report: &EvalReport) -> Result<()> {
         source,
     })?;
     std::fs::write(out, text + "\n").map_err(|e| Error::io(out, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_failure_reads_the_stats_of_a_run() {
+        let dir = std::env::temp_dir().join(format!("rlvo_first_failure_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("run.stats.csv");
+        let head = "frame,timestamp,stage,keyframe,grid_cell_px,tracked,inliers,landmarks,lost,promoted,seeds_dropped,ms,failure\n";
+        let ok = "3,0.300000,Tracking,0,30,100,90,80,1,0,0,1.000,\n";
+        let failed = "4,0.400000,Relocalising,0,30,0,0,0,0,0,0,1.000,left_image\n";
+        std::fs::write(&p, format!("{head}{ok}{failed}")).unwrap();
+        assert_eq!(first_failure(&p).unwrap(), Some((4, 0.4)));
+        std::fs::write(&p, format!("{head}{ok}")).unwrap();
+        assert_eq!(first_failure(&p).unwrap(), None);
+        // a short line and a file without the column are errors naming the file
+        std::fs::write(&p, format!("{head}3,0.3\n")).unwrap();
+        let e = first_failure(&p).unwrap_err().to_string();
+        assert!(e.contains("run.stats.csv: line 2"), "{e}");
+        std::fs::write(&p, "frame,timestamp\n1,0.1\n").unwrap();
+        let e = first_failure(&p).unwrap_err().to_string();
+        assert!(e.contains("no `failure` column"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
