@@ -98,6 +98,8 @@ fn utc_now() -> String {
 /// Run `rlvo study`.
 pub fn run(args: &StudyArgs) -> Result<()> {
     let cfg = StudyConfig::load(&args.config)?;
+    // the tree as it was when the measurement started
+    let commit = commit();
     let t0 = Instant::now();
     println!(
         "study: {} policies ({}), {} thread(s)",
@@ -122,7 +124,7 @@ pub fn run(args: &StudyArgs) -> Result<()> {
             args.config.display(),
             args.jobs
         ),
-        commit: commit(),
+        commit,
         host: host(),
         date: utc_now(),
         wall_s: t0.elapsed().as_secs_f64(),
