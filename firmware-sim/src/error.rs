@@ -62,6 +62,14 @@ pub enum Error {
     Blob(agent_core::Error),
     /// The VO rejected a frame or its configuration.
     Vo(vo_core::Error),
+    /// The agent weight blob is larger than the space for it (the Cortex-M7
+    /// image's model flash partition, or the largest blob of its kind).
+    BlobTooLarge {
+        /// Bytes of the blob (at least; reading stops past the capacity).
+        needed: u32,
+        /// Bytes available.
+        capacity: u32,
+    },
 }
 
 impl core::fmt::Display for Error {
@@ -94,6 +102,10 @@ impl core::fmt::Display for Error {
             Error::Io => f.write_str("I/O error"),
             Error::Blob(e) => write!(f, "agent weight blob rejected: {e}"),
             Error::Vo(e) => write!(f, "VO error: {e}"),
+            Error::BlobTooLarge { needed, capacity } => write!(
+                f,
+                "agent weight blob of {needed} bytes does not fit {capacity} bytes"
+            ),
         }
     }
 }

@@ -129,10 +129,25 @@ impl Clock for NoClock {
 pub struct FrameResult {
     /// The telemetry record sent for the frame.
     pub telemetry: Telemetry,
-    /// Ticks spent in the VO.
+    /// Ticks spent in the VO (`track_ticks + finish_ticks`).
     pub vo_ticks: u64,
-    /// Ticks spent in the policy (0 when the heuristic decided).
+    /// Ticks spent deciding by the policy: observation, forward pass,
+    /// argmax (0 when the heuristic decided).
     pub agent_ticks: u64,
+    /// Ticks in [`Vo::track`] (pyramid, KLT, pose, seeds).
+    pub track_ticks: u64,
+    /// Ticks in the policy's forward pass alone (part of `agent_ticks`).
+    pub forward_ticks: u64,
+    /// Ticks in [`Vo::decide`]: finishing the frame, with the keyframe
+    /// insertion (structure refinement, new features) when one is inserted.
+    pub finish_ticks: u64,
+}
+
+impl FrameResult {
+    /// Ticks of the VO and the agent together (the per-frame cost).
+    pub fn frame_ticks(&self) -> u64 {
+        self.vo_ticks.saturating_add(self.agent_ticks)
+    }
 }
 
 /// Totals over a run.
@@ -156,6 +171,16 @@ pub struct Totals {
     pub vo_ticks_max: u64,
     /// Most ticks of one policy step.
     pub agent_ticks_max: u64,
+    /// Ticks in [`Vo::track`], all frames.
+    pub track_ticks: u64,
+    /// Ticks in the policy's forward passes, all frames.
+    pub forward_ticks: u64,
+    /// Most ticks of one forward pass.
+    pub forward_ticks_max: u64,
+    /// Ticks in [`Vo::decide`], all frames.
+    pub finish_ticks: u64,
+    /// Most ticks of one frame, VO and agent together.
+    pub frame_ticks_max: u64,
 }
 
 impl Totals {
@@ -170,6 +195,11 @@ impl Totals {
         self.agent_ticks += r.agent_ticks;
         self.vo_ticks_max = self.vo_ticks_max.max(r.vo_ticks);
         self.agent_ticks_max = self.agent_ticks_max.max(r.agent_ticks);
+        self.track_ticks += r.track_ticks;
+        self.forward_ticks += r.forward_ticks;
+        self.forward_ticks_max = self.forward_ticks_max.max(r.forward_ticks);
+        self.finish_ticks += r.finish_ticks;
+        self.frame_ticks_max = self.frame_ticks_max.max(r.frame_ticks());
     }
 }
 
@@ -247,6 +277,7 @@ impl<'a, P: Policy> Firmware<'a, P> {
         let t1 = clock.ticks();
         let mut action = None;
         let mut decisions = Decisions::HEURISTIC;
+        let mut forward_ticks = 0;
         if self.vo.awaiting_decision() {
             let report = self.vo.report();
             self.obs.stats = report.map_stats;
@@ -257,7 +288,9 @@ impl<'a, P: Policy> Firmware<'a, P> {
                     break;
                 }
             }
+            let f0 = clock.ticks();
             let logits = self.policy.logits(&self.obs, &mut self.scratch);
+            forward_ticks = clock.ticks().saturating_sub(f0);
             let a = Action::argmax(&logits);
             decisions = a.decisions(self.policy.grid_table());
             action = Some((a.keyframe as u8, a.grid as u8));
@@ -278,6 +311,9 @@ impl<'a, P: Policy> Firmware<'a, P> {
             },
             vo_ticks: t1.saturating_sub(t0).saturating_add(t3.saturating_sub(t2)),
             agent_ticks: t2.saturating_sub(t1),
+            track_ticks: t1.saturating_sub(t0),
+            forward_ticks,
+            finish_ticks: t3.saturating_sub(t2),
         })
     }
 
@@ -351,5 +387,67 @@ pub fn write_totals_line<W: core::fmt::Write>(
         us(t.vo_ticks_max),
         us(t.agent_ticks) / agent_n,
         us(t.agent_ticks_max)
+    )
+}
+
+/// Write the per-frame report line with the cost counted in instructions
+/// (the Cortex-M7 image under QEMU `-icount`, where the clock advances a
+/// fixed number of instructions per tick): the same fields as
+/// [`write_frame_line`], then `insn=` (VO + agent) and its parts per stage.
+pub fn write_frame_line_insn<W: core::fmt::Write>(
+    w: &mut W,
+    r: &FrameResult,
+    insn_per_tick: u64,
+) -> core::fmt::Result {
+    let t = &r.telemetry;
+    let n = |ticks: u64| ticks.saturating_mul(insn_per_tick);
+    write!(
+        w,
+        "frame {:4} t={:.3} stage={:?} kf={} grid={} tracked={} ",
+        t.frame, t.timestamp, t.stage, t.keyframe as u8, t.grid_cell_px, t.tracked
+    )?;
+    match t.action {
+        Some((k, g)) => write!(w, "decision=agent({k},{g})")?,
+        None => write!(w, "decision=heuristic")?,
+    }
+    write!(
+        w,
+        " insn={} track_insn={} decide_insn={} forward_insn={} finish_insn={}",
+        n(r.frame_ticks()),
+        n(r.track_ticks),
+        n(r.agent_ticks),
+        n(r.forward_ticks),
+        n(r.finish_ticks)
+    )
+}
+
+/// Write the end-of-run totals line in instructions (see
+/// [`write_frame_line_insn`]): means per frame, and per agent decision.
+pub fn write_totals_line_insn<W: core::fmt::Write>(
+    w: &mut W,
+    t: &Totals,
+    insn_per_tick: u64,
+) -> core::fmt::Result {
+    let n = |ticks: u64| ticks.saturating_mul(insn_per_tick);
+    let frames = u64::from(t.frames.max(1));
+    let decisions = u64::from(t.agent_steps.max(1));
+    write!(
+        w,
+        "totals: frames={} tracking={} agent_steps={} keyframes={} lost={} \
+         insn_mean={} insn_max={} track_insn_mean={} finish_insn_mean={} \
+         decide_insn_mean={} decide_insn_max={} forward_insn_mean={} forward_insn_max={}",
+        t.frames,
+        t.tracking,
+        t.agent_steps,
+        t.keyframes,
+        t.lost,
+        n(t.vo_ticks.saturating_add(t.agent_ticks)) / frames,
+        n(t.frame_ticks_max),
+        n(t.track_ticks) / frames,
+        n(t.finish_ticks) / frames,
+        n(t.agent_ticks) / decisions,
+        n(t.agent_ticks_max),
+        n(t.forward_ticks) / decisions,
+        n(t.forward_ticks_max)
     )
 }

@@ -101,6 +101,8 @@ pub fn run_qemu(elf: &Path, args: &[&Path], limit: Duration) -> QemuRun {
         .join(" ");
     let mut child = Command::new("qemu-system-arm")
         .args(["-cpu", "cortex-m7", "-machine", "mps2-an500", "-nographic"])
+        // instruction counting, as run.sh: deterministic virtual time
+        .args(["-icount", "shift=0,align=off,sleep=off"])
         .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
         .arg(elf)
         .args(["-append", &append])

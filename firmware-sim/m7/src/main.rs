@@ -1,8 +1,9 @@
 //! rlvo onboard loop on an emulated Cortex-M7 (QEMU mps2-an500).
 //!
 //! Command line (QEMU `-append`): `REPLAY BLOB [TELEMETRY_OUT]`. The agent
-//! blob is read once into a static buffer (standing in for flash) and
-//! decoded into the static model: int8 by default (the shipped
+//! blob is programmed once into the model flash partition (over
+//! semihosting, as a flasher writes it), read there in place and decoded
+//! into the static model: int8 by default (the shipped
 //! `models/agent_vo_int8.postcard`), folded f32 with the cargo feature
 //! `f32`; a blob of the other kind is refused with
 //! `Blob(WrongQuantisation)`; the replay is streamed frame by frame over
@@ -10,7 +11,15 @@
 //! same `firmware_sim::firmware::Firmware` loop as on the host runs each
 //! frame; a text report goes to stdout and the telemetry (COBS-framed
 //! postcard) to `TELEMETRY_OUT`. Exit code 0 on success, 1 on any error,
-//! printed as `error: <Debug of firmware_sim::Error>`.
+//! printed as `error: <Debug of firmware_sim::Error>` (a fault, too:
+//! `HardFault`, never a hang).
+//!
+//! Memory: an STM32H743-class map (`memory-h743.x`): the image in flash
+//! bank 1, the blob in bank 2, the stack in DTCM, loop state and pyramids
+//! in AXI SRAM, frame buffer and model in D2 SRAM. Cost: under QEMU
+//! `-icount shift=0` every instruction advances virtual time by 1 ns, so
+//! SysTick ticks count instructions ([`clock::INSN_PER_TICK`]); the report
+//! lines give instructions per stage.
 #![no_std]
 #![no_main]
 
@@ -22,10 +31,10 @@ use core::mem::MaybeUninit;
 use core::ptr::addr_of_mut;
 
 use cortex_m as _;
-use cortex_m_rt::entry;
+use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hprintln};
 use firmware_sim::firmware::{
-    write_frame_line, write_totals_line, Firmware, FRAME_BUF_BYTES, STORAGE_BYTES,
+    write_frame_line_insn, write_totals_line_insn, Firmware, FRAME_BUF_BYTES, STORAGE_BYTES,
 };
 use firmware_sim::replay::ReplayReader;
 use firmware_sim::telemetry::TelemetrySink;
@@ -54,16 +63,18 @@ mod model {
     /// Bytes of the static model memory.
     pub const BYTES: usize = core::mem::size_of::<ModelInt8>();
 
-    /// All zero bytes (so in .bss: no flash, no start-up copy).
-    static mut MODEL: MaybeUninit<ModelInt8> = MaybeUninit::zeroed();
+    /// In D2 SRAM (NOLOAD: zeroed by `crate::zero_sram12` at start-up).
+    #[link_section = ".sram12.model"]
+    static mut MODEL: MaybeUninit<ModelInt8> = MaybeUninit::uninit();
 
     /// Decode `blob` into the static model, in place.
     #[inline(never)]
     pub fn load(blob: &[u8]) -> Result<&'static ModelInt8, Error> {
         // SAFETY: called once at start-up (single-threaded), the only borrow
-        // of MODEL. All-zero bytes are a valid ModelInt8: it holds only
-        // integers, floats, arrays of them and the field-less enum
-        // `Quantisation`, whose first variant has discriminant 0.
+        // of MODEL, after `zero_sram12` cleared its bytes. All-zero bytes
+        // are a valid ModelInt8: it holds only integers, floats, arrays of
+        // them and the field-less enum `Quantisation`, whose first variant
+        // has discriminant 0.
         let model = unsafe { (*addr_of_mut!(MODEL)).assume_init_mut() };
         firmware_sim::firmware::load_blob_int8(blob, model)?;
         Ok(model)
@@ -116,12 +127,53 @@ mod model {
 
 use model::Model;
 
-/// The camera driver's frame buffer.
-static mut FRAME_BUF: [u8; FRAME_BUF_BYTES] = [0; FRAME_BUF_BYTES];
+/// Bytes of the model flash partition (flash bank 2; the whole bank).
+const MODEL_FLASH_BYTES: usize = 1 << 20;
+const _: () = assert!(model::BLOB_MAX_LEN <= MODEL_FLASH_BYTES);
+
+/// The camera driver's frame buffer, in D2 SRAM (NOLOAD: zeroed by
+/// [`zero_sram12`]).
+#[link_section = ".sram12.frame_buf"]
+static mut FRAME_BUF: MaybeUninit<[u8; FRAME_BUF_BYTES]> = MaybeUninit::uninit();
 /// The VO's pyramid storage.
 static mut STORAGE: [u8; STORAGE_BYTES] = [0; STORAGE_BYTES];
-/// The weight blob as it would sit in flash.
-static mut BLOB: [u8; model::BLOB_MAX_LEN] = [0; model::BLOB_MAX_LEN];
+/// The model partition of flash (NOLOAD: never copied to RAM).
+#[link_section = ".model_flash"]
+static mut MODEL_FLASH: MaybeUninit<[u8; MODEL_FLASH_BYTES]> = MaybeUninit::uninit();
+
+extern "C" {
+    // regions.x: bounds of the .sram12 output section
+    static mut __ssram12: u32;
+    static mut __esram12: u32;
+}
+
+/// Zero D2 SRAM's statics (the frame buffer, the int8 model): cortex-m-rt
+/// only zeroes .bss. Called first thing, before any of them is borrowed.
+fn zero_sram12() {
+    let start = addr_of_mut!(__ssram12) as *mut u8;
+    let end = addr_of_mut!(__esram12) as *mut u8;
+    let len = (end as usize).saturating_sub(start as usize);
+    // SAFETY: [__ssram12, __esram12) is the .sram12 section (regions.x),
+    // RAM owned by the statics placed there, none of which is borrowed yet.
+    unsafe { core::ptr::write_bytes(start, 0, len) };
+}
+
+/// Program `file` into the model partition as a flasher would (erase to
+/// 0xFF, write), and return the programmed part, read in place from then
+/// on. A blob larger than the partition is refused.
+fn program_model_flash(file: &mut HostFile) -> Result<&'static [u8], Error> {
+    let part = addr_of_mut!(MODEL_FLASH) as *mut u8;
+    // SAFETY: MODEL_FLASH is the .model_flash section (MODELFLASH region,
+    // writable under QEMU like a flash controller's programming window),
+    // erased here once at start-up before its only borrow below.
+    let part: &'static mut [u8] = unsafe {
+        core::ptr::write_bytes(part, 0xFF, MODEL_FLASH_BYTES);
+        core::slice::from_raw_parts_mut(part, MODEL_FLASH_BYTES)
+    };
+    let len = file.read_all(part)?;
+    let part: &'static [u8] = part;
+    part.get(..len).ok_or(Error::Io)
+}
 /// The loop state (VO, observation); written once at start-up.
 static mut FIRMWARE: MaybeUninit<Firmware<'static, Model>> = MaybeUninit::uninit();
 
@@ -163,29 +215,32 @@ fn run() -> Result<(), Error> {
 
     // SAFETY: single-threaded start-up; each static is borrowed exactly once
     // here and the borrows live for the rest of the program.
-    let (frame_buf, storage, blob, slot) = unsafe {
+    // FRAME_BUF was zeroed by `zero_sram12`, so it is an initialised array.
+    let (frame_buf, storage, slot) = unsafe {
         (
-            &mut *addr_of_mut!(FRAME_BUF),
+            (*addr_of_mut!(FRAME_BUF)).assume_init_mut(),
             &mut *addr_of_mut!(STORAGE),
-            &mut *addr_of_mut!(BLOB),
             &mut *addr_of_mut!(FIRMWARE),
         )
     };
 
-    // "flash": the blob file, then decode it into the static model
+    // flash bank 2: program the blob, then decode it from there into the
+    // static model (the blob itself is never copied to RAM)
     let mut blob_file = HostFile::open_read(blob_path)?;
-    let blob_len = match blob_file.read_all(blob) {
-        Ok(n) => n,
-        // larger than this image's blob buffer: name the likely cause (a
-        // blob of the other kind, read from its header) when it is that
-        Err(e) => {
-            return Err(match firmware_sim::firmware::peek_quantisation(blob) {
-                Some(q) if q != model::QUANT => Error::Blob(agent_core::Error::WrongQuantisation),
-                _ => e,
-            })
+    let blob = program_model_flash(&mut blob_file)?;
+    let blob_len = blob.len();
+    // a blob of the other kind: say so, whatever its size
+    if let Some(q) = firmware_sim::firmware::peek_quantisation(blob) {
+        if q != model::QUANT {
+            return Err(Error::Blob(agent_core::Error::WrongQuantisation));
         }
-    };
-    let blob = blob.get(..blob_len).ok_or(Error::Io)?;
+    }
+    if blob_len > model::BLOB_MAX_LEN {
+        return Err(Error::BlobTooLarge {
+            needed: u32::try_from(blob_len).unwrap_or(u32::MAX),
+            capacity: u32::try_from(model::BLOB_MAX_LEN).unwrap_or(u32::MAX),
+        });
+    }
     let model = model::load(blob)?;
     let (model_stack, _) = stack::peak();
 
@@ -205,26 +260,36 @@ fn run() -> Result<(), Error> {
     stack::paint();
 
     let mut clock = clock::SysTickClock::start().ok_or(Error::Io)?;
-    let mut line: heapless::String<256> = heapless::String::new();
+    // the method's check: a loop of known length, counted by the clock
+    let (loop_insn, counted) = clock::calibrate(&mut clock);
+    hprintln!(
+        "clock: SysTick x {} = instructions under QEMU -icount shift=0 \
+         (check: a {}-instruction loop counted {})",
+        clock::INSN_PER_TICK,
+        loop_insn,
+        counted
+    );
+    let mut line: heapless::String<320> = heapless::String::new();
     let totals = fw.run(&mut reader, frame_buf, &mut clock, &mut sink, |r| {
         line.clear();
         // a line longer than the buffer is cut, never an error
-        let _ = write_frame_line(&mut line, r, clock::TICKS_PER_US);
+        let _ = write_frame_line_insn(&mut line, r, clock::INSN_PER_TICK);
         hprintln!("{}", line.as_str());
     })?;
     line.clear();
-    let _ = write_totals_line(&mut line, &totals, clock::TICKS_PER_US);
+    let _ = write_totals_line_insn(&mut line, &totals, clock::INSN_PER_TICK);
     hprintln!("{}", line.as_str());
     let (loop_stack, stack_size) = stack::peak();
     hprintln!(
-        "memory: state {} B, VO storage {} B, model {} B ({}), blob buffer {} B, frame buffer {} B; \
-         stack peak {} B loading the model, {} B at start-up, {} B in the loop (of {} B)",
+        "memory: state {} B, VO storage {} B, model {} B ({}), frame buffer {} B, \
+         blob {} B in flash; stack peak {} B loading the model, {} B at start-up, \
+         {} B in the loop (of {} B)",
         Firmware::<Model>::STATE_BYTES,
         STORAGE_BYTES,
         model::BYTES,
         model::KIND,
-        model::BLOB_MAX_LEN,
         FRAME_BUF_BYTES,
+        blob_len,
         model_stack,
         init_stack,
         loop_stack,
@@ -235,6 +300,7 @@ fn run() -> Result<(), Error> {
 
 #[entry]
 fn main() -> ! {
+    zero_sram12();
     stack::paint();
     match run() {
         Ok(()) => {
@@ -246,6 +312,17 @@ fn main() -> ! {
             debug::exit(debug::EXIT_FAILURE);
         }
     }
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+/// A fault (a bad access, a stack overflow past DTCM) ends the run with
+/// status 1 like any error, so a caller never waits on a hung emulator.
+#[exception]
+unsafe fn HardFault(frame: &cortex_m_rt::ExceptionFrame) -> ! {
+    hprintln!("error: HardFault at pc {:#010x}", frame.pc());
+    debug::exit(debug::EXIT_FAILURE);
     loop {
         cortex_m::asm::wfi();
     }

@@ -57,8 +57,8 @@ impl HostFile {
         Self::open_mode(path, nr::open::W_TRUNC_BINARY)
     }
 
-    /// Read the whole file into `buf`; [`Error::FrameTooLarge`] if it does
-    /// not fit. Returns the length.
+    /// Read the whole file (the agent blob) into `buf`;
+    /// [`Error::BlobTooLarge`] if it does not fit. Returns the length.
     pub fn read_all(&mut self, buf: &mut [u8]) -> Result<usize, Error> {
         let mut done = 0;
         loop {
@@ -71,8 +71,7 @@ impl HostFile {
                 if self.read(&mut probe)? == 0 {
                     return Ok(done);
                 }
-                return Err(Error::FrameTooLarge {
-                    record: 0,
+                return Err(Error::BlobTooLarge {
                     needed: u32::try_from(done + 1).unwrap_or(u32::MAX),
                     capacity: u32::try_from(buf.len()).unwrap_or(u32::MAX),
                 });
