@@ -1,6 +1,7 @@
 //! rlvo onboard loop on an emulated Cortex-M7 (QEMU mps2-an500).
 //!
-//! Command line (QEMU `-append`): `REPLAY BLOB [TELEMETRY_OUT]`. The agent
+//! Command line (QEMU `-append`): `REPLAY BLOB [TELEMETRY_OUT] [NAME=VALUE
+//! ...]` (VO settings by `vo_core::Config::set` name). The agent
 //! blob is programmed once into the model flash partition (over
 //! semihosting, as a flasher writes it), read there in place and decoded
 //! into the static model: int8 by default (the shipped
@@ -197,8 +198,9 @@ fn init_firmware(
     camera: vo_core::Camera,
     storage: &'static mut [u8],
     model: &'static Model,
+    config: Config,
 ) -> Result<&'static mut Firmware<'static, Model>, Error> {
-    Firmware::init_in(slot, camera, Config::default(), storage, model)
+    Firmware::init_in(slot, camera, config, storage, model)
 }
 
 fn run() -> Result<(), Error> {
@@ -208,7 +210,23 @@ fn run() -> Result<(), Error> {
     let mut args = cmd.split_ascii_whitespace().skip(1);
     let replay_path = args.next().ok_or(Error::Io)?;
     let blob_path = args.next().ok_or(Error::Io)?;
-    let mut sink = Sink(match args.next() {
+    // then the telemetry file and `NAME=VALUE` VO settings (`Config::set`,
+    // for cost experiments; the parity runs use the defaults), any order
+    let mut config = Config::default();
+    let mut telemetry = None;
+    for arg in args {
+        match arg.split_once('=') {
+            Some((name, value)) => {
+                let v: f64 = value
+                    .parse()
+                    .map_err(|_| Error::Vo(vo_core::Error::InvalidConfig))?;
+                config.set(name, v)?;
+                hprintln!("config: {} = {}", name, v);
+            }
+            None => telemetry = Some(arg),
+        }
+    }
+    let mut sink = Sink(match telemetry {
         Some(p) => Some(HostFile::create(p)?),
         None => None,
     });
@@ -255,7 +273,7 @@ fn run() -> Result<(), Error> {
         blob_len,
         model::KIND
     );
-    let fw = init_firmware(slot, camera, storage, model)?;
+    let fw = init_firmware(slot, camera, storage, model, config)?;
     let (init_stack, _) = stack::peak();
     stack::paint();
 
