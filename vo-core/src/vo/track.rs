@@ -4,8 +4,9 @@
 use crate::camera::Camera;
 use crate::depth_filter::{Seed, SeedUpdate};
 use crate::geometry::{Se3, Vec2};
-use crate::optimize::{optimize_pose, reprojection_error};
+use crate::optimize::{optimize_pose, optimize_rotation, reprojection_error};
 use crate::pyramid::{Level, LEVELS};
+use crate::report::Failure;
 
 use super::feature::Kind;
 use super::state::State;
@@ -34,10 +35,13 @@ pub(super) fn epipolar_distance(cam: &Camera, t_c_w: &Se3, seed: &Seed, px: &Vec
 }
 
 impl<const K: usize> State<K> {
-    /// Track the frame; `None` on failure, else whether a keyframe was inserted.
     /// Track the features into `cur`, optimise the pose, update the depth
-    /// filters; the landmark inliers, or `None` when tracking failed.
-    pub(super) fn track(&mut self, cur: &[Level; LEVELS], prev: &[Level; LEVELS]) -> Option<u16> {
+    /// filters; the landmark inliers, or why tracking failed.
+    pub(super) fn track(
+        &mut self,
+        cur: &[Level; LEVELS],
+        prev: &[Level; LEVELS],
+    ) -> Result<u16, Failure> {
         let pred = if self.cfg.motion_prior {
             self.pose * self.velocity
         } else {
@@ -55,14 +59,20 @@ impl<const K: usize> State<K> {
         let cam = self.cam;
         let mut res_sum = 0.0f64;
         let mut res_n = 0usize;
+        // landmarks before the frame, and why the lost ones were lost: the
+        // failure cause when too few remain
+        let (mut map_landmarks, mut left_image, mut klt_lost) = (0usize, 0usize, 0usize);
         self.features.retain_mut(|f| {
             let p3 = match f.kind {
                 Kind::Landmark => f.point,
                 Kind::Seed => f.seed.point_world(),
                 Kind::Init => return false,
             };
+            let landmark = f.kind == Kind::Landmark;
+            map_landmarks += landmark as usize;
             let pred_px = cam.project(&t_c_w_pred.transform(&p3)).unwrap_or(f.px);
             if !cam.is_in_image(&pred_px, -20.0) {
+                left_image += landmark as usize;
                 return false;
             }
             f.px_prev = f.px;
@@ -72,7 +82,10 @@ impl<const K: usize> State<K> {
                     res_n += 1;
                     true
                 }
-                None => false,
+                None => {
+                    klt_lost += landmark as usize;
+                    false
+                }
             }
         });
         self.residual = if res_n > 0 {
@@ -92,8 +105,16 @@ impl<const K: usize> State<K> {
         );
         // motion-only pose optimisation on the landmarks
         let n = self.gather_landmarks();
-        if n < (self.cfg.min_tracked as usize).max(6) {
-            return None;
+        let min_tracked = (self.cfg.min_tracked as usize).max(6);
+        if n < min_tracked {
+            let cause = if map_landmarks < min_tracked {
+                Failure::MapStarved
+            } else if left_image >= klt_lost {
+                Failure::LeftImage
+            } else {
+                Failure::TooFewTracked
+            };
+            return self.track_rotation(&t_c_w_pred, min_tracked).ok_or(cause);
         }
         #[cfg(feature = "trace")]
         {
@@ -111,7 +132,9 @@ impl<const K: usize> State<K> {
                 e[9 * n / 10]
             );
         }
-        let mut t_c_w = self.optimise_gathered(n, &t_c_w_pred)?;
+        let mut t_c_w = self
+            .optimise_gathered(n, &t_c_w_pred)
+            .ok_or(Failure::PoseDiverged)?;
         let outlier = self.cfg.outlier_px;
         // Second chance for the outliers: a poor prediction sends KLT into the
         // wrong minimum on repetitive texture, so track them again from their
@@ -156,11 +179,19 @@ impl<const K: usize> State<K> {
             .iter()
             .filter(|f| f.kind == Kind::Landmark)
             .count() as u16;
-        let lost = self.last_landmarks.saturating_sub(inliers);
+        // landmarks that left the field of view are not lost: under forward
+        // motion at 10 Hz a whole margin of them leaves at every frame
+        let lost = self
+            .last_landmarks
+            .saturating_sub(inliers)
+            .saturating_sub(left_image.min(u16::MAX as usize) as u16);
         self.report.inliers = inliers;
         self.report.lost = lost;
-        if inliers < self.cfg.min_tracked || lost > self.cfg.max_lost {
-            return None;
+        if inliers < self.cfg.min_tracked {
+            return Err(Failure::TooFewInliers);
+        }
+        if lost > self.cfg.max_lost {
+            return Err(Failure::TooManyLost);
         }
         self.prev_pose = self.pose;
         self.pose = t_c_w.inverse();
@@ -210,6 +241,83 @@ impl<const K: usize> State<K> {
             .filter(|f| f.kind == Kind::Landmark)
             .count() as u16;
         self.last_landmarks = landmarks;
+        Ok(inliers)
+    }
+
+    /// The rotation-only fallback (`Config::rotation_fallback`) of a frame
+    /// with too few landmarks: the rotation about the predicted camera centre
+    /// from the tracked landmarks and seeds (at their depth prior). Landmark
+    /// outliers are dropped; the seeds are not updated (no baseline to
+    /// triangulate on). The inliers, or `None` when they do not suffice.
+    fn track_rotation(&mut self, t_c_w_pred: &Se3, min_tracked: usize) -> Option<u16> {
+        if !self.cfg.rotation_fallback {
+            return None;
+        }
+        // only where rotation dominates: the predicted translation must move
+        // the scene less than the predicted rotation does (or hardly at all);
+        // otherwise this would be dead reckoning on the motion prior
+        let shift = self.velocity.translation.norm() / self.scene_depth.max(1e-6);
+        let turn = self.velocity.rotation.log().norm();
+        if !(shift <= (0.5 * turn).max(2.0 * self.px_angle)) {
+            return None;
+        }
+        let mut n = 0usize;
+        for f in self.features.iter() {
+            let p = match f.kind {
+                Kind::Landmark => f.point,
+                Kind::Seed => f.seed.point_world(),
+                Kind::Init => continue,
+            };
+            if let (Some(a), Some(b)) = (self.pts.get_mut(n), self.pxs.get_mut(n)) {
+                *a = p;
+                *b = f.px;
+                n += 1;
+            }
+        }
+        if n < min_tracked {
+            return None;
+        }
+        let cam = self.cam;
+        let outlier = self.cfg.outlier_px;
+        let t_c_w = optimize_rotation(
+            &cam,
+            t_c_w_pred,
+            self.pts.get(..n)?,
+            self.pxs.get(..n)?,
+            self.cfg.huber_px,
+            outlier,
+            self.cfg.pose_iterations as u32,
+        )?;
+        let fits = |f: &super::feature::Feature| {
+            let p = if f.kind == Kind::Landmark {
+                f.point
+            } else {
+                f.seed.point_world()
+            };
+            reprojection_error(&cam, &t_c_w, &p, &f.px).is_some_and(|e| e <= outlier)
+        };
+        let inliers = self.features.iter().filter(|f| fits(f)).count();
+        crate::trace!(
+            "frame {} rotation-only: {} of {} fit",
+            self.frame,
+            inliers,
+            n
+        );
+        if inliers < min_tracked {
+            return None;
+        }
+        self.features
+            .retain(|f| f.kind != Kind::Landmark || fits(f));
+        let inliers = inliers.min(u16::MAX as usize) as u16;
+        self.report.inliers = inliers;
+        self.prev_pose = self.pose;
+        self.pose = t_c_w.inverse();
+        self.velocity = self.prev_pose.inverse() * self.pose;
+        self.last_landmarks = self
+            .features
+            .iter()
+            .filter(|f| f.kind == Kind::Landmark)
+            .count() as u16;
         Some(inliers)
     }
 
