@@ -392,15 +392,6 @@ impl FoldedF32 {
         any
     }
 
-    /// Deterministic decisions (argmax per head, grid via the blob table).
-    pub fn decide<const K: usize>(
-        &self,
-        obs: &Observation<K>,
-        scratch: &mut Scratch<K>,
-    ) -> vo_core::Decisions {
-        crate::policy::Action::argmax(&self.logits(obs, scratch)).decisions(&self.grid_cell_px)
-    }
-
     /// Logits (same layout as [`crate::forward_f32_logits`], agreeing to
     /// about 1e-6).
     pub fn logits<const K: usize>(

@@ -625,27 +625,6 @@ impl ModelInt8 {
         out
     }
 
-    /// Deterministic decisions (argmax per head, grid via the blob table).
-    pub fn decide<const K: usize>(
-        &self,
-        obs: &Observation<K>,
-        scratch: &mut Scratch<K>,
-    ) -> vo_core::Decisions {
-        crate::policy::Action::argmax(&self.logits(obs, scratch))
-            .decisions(&self.header.grid_cell_px)
-    }
-
-    /// Sampled decisions (each head from its softmax, caller's RNG).
-    pub fn decide_sampled<const K: usize, R: crate::policy::Rng + ?Sized>(
-        &self,
-        obs: &Observation<K>,
-        scratch: &mut Scratch<K>,
-        rng: &mut R,
-    ) -> vo_core::Decisions {
-        crate::policy::Action::sample(&self.logits(obs, scratch), rng)
-            .decisions(&self.header.grid_cell_px)
-    }
-
     fn f32_tensors(&self) -> [&[f32]; 12] {
         [
             self.kp.r.as_flattened(),

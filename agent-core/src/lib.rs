@@ -81,6 +81,10 @@
 //!   [`calibrate`] + [`quantize_int8`] + [`encode_int8`]): the device path,
 //!   95 KiB of weights instead of 361 KiB.
 //!
+//! Both fast paths implement [`Policy`], whose provided `decide` (argmax per
+//! head, then [`Action::decisions`]) is the one way logits become
+//! `vo_core::Decisions`; [`LoadedModel`] is a decoded blob of either kind.
+//!
 //! Working memory of the fast paths: one caller-owned [`Scratch`]
 //! (`Scratch::<180>::BYTES` = 18,000 bytes) plus about 1 KiB of stack.
 #![cfg_attr(not(test), no_std)]
@@ -92,9 +96,11 @@ mod crc32;
 pub mod dims;
 pub mod error;
 pub mod folded;
+pub mod frame_step;
 pub mod int8;
 pub mod math;
 pub mod model;
+pub mod network;
 pub mod observation;
 pub mod policy;
 pub mod reference;
@@ -104,10 +110,12 @@ pub use blob::{decode_f32, encode_f32};
 pub use crc32::crc32;
 pub use error::Error;
 pub use folded::{FoldedF32, Scratch};
+pub use frame_step::{Clock, FrameStep, FrameTicks, NoClock};
 pub use int8::{
     calibrate, decode_int8, encode_int8, quantize_int8, Calibration, Hessians, ModelInt8,
 };
 pub use model::{ActorParamsF32, Header, ModelF32, Provenance, Quantisation};
+pub use network::{LoadedModel, Policy};
 pub use observation::{Normaliser, Observation};
 pub use policy::{Action, Pcg32, Rng};
 pub use reference::forward_f32_logits;

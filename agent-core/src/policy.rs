@@ -1,5 +1,7 @@
 //! From logits to [`vo_core::Decisions`]: argmax per head, or sampling with
-//! a caller-supplied random number generator.
+//! a caller-supplied random number generator. [`Action::decisions`] is the
+//! one mapping from head indices to decisions (`vo-core` knows nothing of
+//! agent heads).
 
 use vo_core::Decisions;
 
@@ -75,8 +77,9 @@ pub fn sample_softmax<R: Rng + ?Sized>(logits: &[f32], rng: &mut R) -> usize {
     last
 }
 
-/// The two head indices of a logit vector.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// The two head indices of a logit vector (the default: no keyframe, the
+/// first grid cell).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Action {
     /// Keyframe head: 0 = no keyframe, 1 = keyframe.
     pub keyframe: usize,
@@ -105,9 +108,10 @@ impl Action {
         }
     }
 
-    /// The VO decisions, with the grid head mapped through `grid_cell_px`
-    /// (the blob's table; with the default table this equals
-    /// [`Decisions::from_action_indices`]).
+    /// The VO decisions: keyframe head 0 = no, 1 = yes; grid head through
+    /// `grid_cell_px` (the blob's table, by default
+    /// `vo_core::GRID_CELL_SIZES`). Out-of-range indices leave that decision
+    /// to the VO's heuristic.
     pub fn decisions(&self, grid_cell_px: &[u16; N_GRID]) -> Decisions {
         Decisions {
             keyframe: match self.keyframe {
@@ -133,19 +137,33 @@ mod tests {
     }
 
     #[test]
-    fn default_table_matches_vo_core() {
-        for kf in 0..2 {
-            for g in 0..N_GRID {
-                let a = Action {
+    fn decisions_map_both_heads() {
+        let table = vo_core::GRID_CELL_SIZES;
+        for kf in 0..3 {
+            for g in 0..N_GRID + 1 {
+                let d = Action {
                     keyframe: kf,
                     grid: g,
-                };
-                assert_eq!(
-                    a.decisions(&vo_core::GRID_CELL_SIZES),
-                    Decisions::from_action_indices(kf, g)
-                );
+                }
+                .decisions(&table);
+                let want_kf = [Some(false), Some(true), None][kf];
+                assert_eq!(d.keyframe, want_kf);
+                assert_eq!(d.grid_cell_px, table.get(g).copied());
             }
         }
+        let custom = [8, 16, 24, 32, 48];
+        let d = Action {
+            keyframe: 1,
+            grid: 4,
+        }
+        .decisions(&custom);
+        assert_eq!(
+            d,
+            Decisions {
+                keyframe: Some(true),
+                grid_cell_px: Some(48),
+            }
+        );
     }
 
     #[test]

@@ -13,14 +13,16 @@
 //! ([`FRAME_BUF_BYTES`]). The host puts them on the heap once at start-up,
 //! the Cortex-M7 image in `static`s.
 //!
-//! The policy is the folded f32 network ([`FoldedF32`], from an f32 blob)
-//! or the int8 one ([`ModelInt8`], from an int8 blob): the same forward
-//! passes and argmax as `host_train::agent_policy::AgentPolicy`, so the
-//! loop and `rlvo run --policy BLOB` decide bit for bit alike.
+//! The policy is any [`agent_core::Policy`]: the folded f32 network
+//! ([`FoldedF32`], from an f32 blob), the int8 one ([`ModelInt8`], from an
+//! int8 blob) or an [`agent_core::LoadedModel`] of either; its `act` is the
+//! one greedy decision path `host_train::agent_policy::AgentPolicy` also
+//! takes, so the loop and `rlvo run --policy BLOB` decide bit for bit alike.
 
-use agent_core::dims::{N_GRID, N_LOGITS};
-use agent_core::{Action, FoldedF32, ModelF32, ModelInt8, Observation, Quantisation, Scratch};
-use vo_core::{Camera, Config, Decisions, ImageView, Stage, Vo};
+use agent_core::{
+    FoldedF32, FrameStep, ModelF32, ModelInt8, Observation, Policy, Quantisation, Scratch,
+};
+use vo_core::{Camera, Config, ImageView, Stage, Vo};
 
 use crate::error::Error;
 use crate::replay::{ByteSource, Frame, ReplayReader, FRAME_PAYLOAD_OVERHEAD, RECORD_OVERHEAD};
@@ -36,33 +38,6 @@ pub const MAX_FRAME_PIXELS: usize = MAX_WIDTH * MAX_HEIGHT;
 pub const STORAGE_BYTES: usize = vo_core::storage_bytes(MAX_WIDTH, MAX_HEIGHT);
 /// Bytes of the frame buffer: one replay record of the largest frame.
 pub const FRAME_BUF_BYTES: usize = MAX_FRAME_PIXELS + FRAME_PAYLOAD_OVERHEAD + RECORD_OVERHEAD;
-
-/// A policy the loop can run: logits from an observation (with the
-/// caller's working memory), and the grid table its grid head indexes.
-pub trait Policy {
-    /// The network's logits (keyframe head, then grid head).
-    fn logits(&self, obs: &Observation, scratch: &mut Scratch) -> [f32; N_LOGITS];
-    /// Grid cell sizes (pixels) of the grid head, in logit order.
-    fn grid_table(&self) -> &[u16; N_GRID];
-}
-
-impl Policy for FoldedF32 {
-    fn logits(&self, obs: &Observation, scratch: &mut Scratch) -> [f32; N_LOGITS] {
-        FoldedF32::logits(self, obs, scratch)
-    }
-    fn grid_table(&self) -> &[u16; N_GRID] {
-        &self.grid_cell_px
-    }
-}
-
-impl Policy for ModelInt8 {
-    fn logits(&self, obs: &Observation, scratch: &mut Scratch) -> [f32; N_LOGITS] {
-        ModelInt8::logits(self, obs, scratch)
-    }
-    fn grid_table(&self) -> &[u16; N_GRID] {
-        &self.header.grid_cell_px
-    }
-}
 
 /// The weight storage of a blob, from its header.
 pub fn blob_quantisation(blob: &[u8]) -> Result<Quantisation, Error> {
@@ -108,21 +83,9 @@ pub fn load_blob_int8(blob: &[u8], model: &mut ModelInt8) -> Result<(), Error> {
     agent_core::int8::decode_int8(blob, model).map_err(Error::Blob)
 }
 
-/// A monotonic tick counter (host: nanoseconds; Cortex-M: SysTick cycles).
-pub trait Clock {
-    /// The current tick count.
-    fn ticks(&mut self) -> u64;
-}
-
-/// A clock that always reads 0 (for runs where time does not matter).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct NoClock;
-
-impl Clock for NoClock {
-    fn ticks(&mut self) -> u64 {
-        0
-    }
-}
+/// The loop's tick counter (host: nanoseconds; Cortex-M: SysTick cycles)
+/// and the clock that always reads 0: the frame-step driver's.
+pub use agent_core::frame_step::{Clock, NoClock};
 
 /// What one frame produced.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -237,34 +200,32 @@ impl<'a, P: Policy> Firmware<'a, P> {
         frame: &Frame<'_>,
         clock: &mut C,
     ) -> Result<FrameResult, Error> {
-        // Track the frame, let the agent decide on it (an agent step: the
+        // Track the frame, let the agent decide on it at an agent step (the
         // VO tracks now and did at the previous frame), finish the frame.
-        let t0 = clock.ticks();
         let cam = self.vo.camera();
         let image = ImageView::new(frame.pixels, cam.width as usize, cam.height as usize)?;
         let gt = frame.gt_se3();
-        self.vo.track(image, frame.timestamp, gt.as_ref())?;
-        let t1 = clock.ticks();
+        let Self {
+            vo,
+            policy,
+            obs,
+            scratch,
+        } = self;
         let mut action = None;
-        let mut decisions = Decisions::HEURISTIC;
-        if self.vo.awaiting_decision() {
-            let report = self.vo.report();
-            self.obs.stats = report.map_stats;
-            self.obs.keypoints.clear();
-            // same capacity (180) on both sides; a larger report would be cut
-            for kp in report.keypoints.iter() {
-                if self.obs.keypoints.push(*kp).is_err() {
-                    break;
+        let (report, ticks) =
+            FrameStep::new(clock).step(vo, image, frame.timestamp, gt.as_ref(), |report| {
+                obs.stats = report.map_stats;
+                obs.keypoints.clear();
+                // same capacity (180) on both sides; a larger report would be cut
+                for kp in report.keypoints.iter() {
+                    if obs.keypoints.push(*kp).is_err() {
+                        break;
+                    }
                 }
-            }
-            let logits = self.policy.logits(&self.obs, &mut self.scratch);
-            let a = Action::argmax(&logits);
-            decisions = a.decisions(self.policy.grid_table());
-            action = Some((a.keyframe as u8, a.grid as u8));
-        }
-        let t2 = clock.ticks();
-        let report = self.vo.decide(decisions)?;
-        let t3 = clock.ticks();
+                let (a, d) = policy.act(obs, scratch);
+                action = Some((a.keyframe as u8, a.grid as u8));
+                d
+            })?;
         Ok(FrameResult {
             telemetry: Telemetry {
                 frame: frame.index,
@@ -276,8 +237,8 @@ impl<'a, P: Policy> Firmware<'a, P> {
                 action,
                 tracked: report.tracked,
             },
-            vo_ticks: t1.saturating_sub(t0).saturating_add(t3.saturating_sub(t2)),
-            agent_ticks: t2.saturating_sub(t1),
+            vo_ticks: ticks.vo,
+            agent_ticks: ticks.policy,
         })
     }
 

@@ -7,14 +7,11 @@
 
 use std::time::Instant;
 
-use agent_core::{FoldedF32, ModelF32, ModelInt8, Quantisation};
+use agent_core::{FoldedF32, LoadedModel, ModelF32, ModelInt8};
 use vo_core::{Camera, Config, Se3, So3, Vec3};
 
 use crate::error::Error;
-use crate::firmware::{
-    blob_quantisation, load_blob_folded, load_blob_int8, Clock, Firmware, FrameResult, Totals,
-    FRAME_BUF_BYTES, STORAGE_BYTES,
-};
+use crate::firmware::{Clock, Firmware, FrameResult, Totals, FRAME_BUF_BYTES, STORAGE_BYTES};
 use crate::replay::{ReplayHeader, ReplayReader, ReplayWriter, SliceSource};
 
 /// Nanoseconds since the clock was made.
@@ -68,54 +65,24 @@ pub struct HostRun {
     pub memory: Memory,
 }
 
-/// The network the host loop runs, as the blob's header says.
-pub enum HostModel {
-    /// Folded f32 network (from an f32 blob).
-    F32(Box<FoldedF32>),
-    /// int8 network (from an int8 blob).
-    Int8(Box<ModelInt8>),
-}
+/// A decoded agent blob on the heap (f32 or int8, as its header says).
+pub type BoxedModel = LoadedModel<Box<FoldedF32>, Box<ModelInt8>>;
 
-impl HostModel {
-    /// Decode `blob` (f32 or int8, from its header).
-    pub fn load(blob: &[u8]) -> Result<Self, Error> {
-        Ok(match blob_quantisation(blob)? {
-            Quantisation::F32 => {
-                let mut model = Box::new(ModelF32::zeroed());
-                let mut folded = Box::new(FoldedF32::zeroed());
-                load_blob_folded(blob, &mut model, &mut folded)?;
-                HostModel::F32(folded)
-            }
-            Quantisation::Int8 => {
-                let mut model = Box::new(ModelInt8::zeroed());
-                load_blob_int8(blob, &mut model)?;
-                HostModel::Int8(model)
-            }
-        })
-    }
-
-    /// Bytes of the decoded network.
-    pub fn bytes(&self) -> usize {
-        match self {
-            HostModel::F32(_) => core::mem::size_of::<FoldedF32>(),
-            HostModel::Int8(_) => core::mem::size_of::<ModelInt8>(),
-        }
-    }
-
-    /// "f32" or "int8".
-    pub fn kind(&self) -> &'static str {
-        match self {
-            HostModel::F32(_) => "f32",
-            HostModel::Int8(_) => "int8",
-        }
-    }
+/// Decode `blob` (f32 or int8, from its header) onto the heap.
+pub fn load_model(blob: &[u8]) -> Result<BoxedModel, agent_core::Error> {
+    LoadedModel::load(
+        blob,
+        || Box::new(ModelF32::zeroed()),
+        || Box::new(FoldedF32::zeroed()),
+        || Box::new(ModelInt8::zeroed()),
+    )
 }
 
 /// The loop's memory, allocated at start-up: the model, the VO storage, the
 /// frame buffer and the output buffers (sized for the replay's frame count).
 pub struct HostFirmware<'r> {
     reader: ReplayReader<SliceSource<'r>>,
-    model: HostModel,
+    model: BoxedModel,
     storage: Vec<u8>,
     frame_buf: Vec<u8>,
     frames: Vec<FrameResult>,
@@ -127,7 +94,7 @@ impl<'r> HostFirmware<'r> {
     /// Open the replay, load the blob and allocate everything.
     pub fn start(replay: &'r [u8], blob: &[u8], config: Config) -> Result<Self, Error> {
         let reader = ReplayReader::open(SliceSource::new(replay))?;
-        let model = HostModel::load(blob)?;
+        let model = load_model(blob).map_err(Error::Blob)?;
         let n = reader.header().frame_count as usize;
         Ok(Self {
             reader,
@@ -141,7 +108,7 @@ impl<'r> HostFirmware<'r> {
     }
 
     /// The decoded network.
-    pub fn model(&self) -> &HostModel {
+    pub fn model(&self) -> &BoxedModel {
         &self.model
     }
 
@@ -159,14 +126,10 @@ impl<'r> HostFirmware<'r> {
         let camera = reader.camera()?;
         let mut clock = HostClock::default();
         let push = |r: &FrameResult| frames.push(*r);
-        let totals = match model {
-            HostModel::F32(m) => Firmware::new(camera, *config, storage, &**m)?
-                .run(reader, frame_buf, &mut clock, telemetry, push)?,
-            HostModel::Int8(m) => Firmware::new(camera, *config, storage, &**m)?
-                .run(reader, frame_buf, &mut clock, telemetry, push)?,
-        };
+        let totals = Firmware::new(camera, *config, storage, &*model)?
+            .run(reader, frame_buf, &mut clock, telemetry, push)?;
         let memory = Memory {
-            state: Firmware::<ModelInt8>::STATE_BYTES,
+            state: Firmware::<BoxedModel>::STATE_BYTES,
             storage: self.storage.len(),
             model: self.model.bytes(),
             frame_buf: self.frame_buf.len(),

@@ -14,32 +14,25 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-use agent_core::blob::{decode_f32, read_header};
-use agent_core::int8::{decode_int8, encode_int8, INT8_BLOB_MAX_LEN};
+use agent_core::blob::decode_f32;
+use agent_core::int8::{encode_int8, INT8_BLOB_MAX_LEN};
 use agent_core::{
-    calibrate, quantize_int8, FoldedF32, ModelF32, ModelInt8, Observation, Quantisation, Scratch,
+    calibrate, quantize_int8, FoldedF32, ModelF32, ModelInt8, Observation, Policy, Quantisation,
+    Scratch,
 };
+use firmware_sim::host::{load_model, BoxedModel};
 use vo_core::report::FrameReport;
 use vo_core::{Config, Decisions};
 
 use crate::error::{Error, Result};
 use crate::runner::{run_vo, BuiltinPolicy, DecisionPolicy, FrameSource};
 
-/// The network behind an [`AgentPolicy`] (boxed: hundreds of KiB).
-#[derive(Debug)]
-pub enum AgentModel {
-    /// Folded f32 network (decoded from an f32 blob).
-    F32(Box<FoldedF32>),
-    /// int8 network (decoded from an int8 blob).
-    Int8(Box<ModelInt8>),
-}
-
 /// A decoded agent blob deciding keyframe and grid cell per agent step.
 /// Clones share the (read-only) network and get their own scratch memory
 /// and counters, so one decoded blob serves parallel runs.
 #[derive(Debug)]
 pub struct AgentPolicy {
-    model: Arc<AgentModel>,
+    model: Arc<BoxedModel>,
     scratch: Box<Scratch>,
     label: String,
     /// Agent steps decided so far.
@@ -81,19 +74,8 @@ fn blob_error(what: &str, e: agent_core::Error) -> Error {
 impl AgentPolicy {
     /// Decode `bytes` (f32 or int8 blob, detected from the header).
     pub fn from_blob(bytes: &[u8], what: &str) -> Result<Self> {
-        let header = read_header(bytes).map_err(|e| blob_error(what, e))?;
-        let model = match header.quantisation {
-            Quantisation::F32 => AgentModel::F32(fold(&*decode_f32_model(bytes, what)?)),
-            Quantisation::Int8 => {
-                let mut q = Box::new(ModelInt8::zeroed());
-                decode_int8(bytes, &mut q).map_err(|e| blob_error(what, e))?;
-                AgentModel::Int8(q)
-            }
-        };
-        let kind = match model {
-            AgentModel::F32(_) => "f32",
-            AgentModel::Int8(_) => "int8",
-        };
+        let model = load_model(bytes).map_err(|e| blob_error(what, e))?;
+        let kind = model.kind();
         Ok(AgentPolicy {
             model: Arc::new(model),
             scratch: Box::new(Scratch::new()),
@@ -105,10 +87,7 @@ impl AgentPolicy {
 
     /// "f32" or "int8".
     pub fn kind(&self) -> &'static str {
-        match *self.model {
-            AgentModel::F32(_) => "f32",
-            AgentModel::Int8(_) => "int8",
-        }
+        self.model.kind()
     }
 
     /// Mean network time per decision (µs; 0 before the first).
@@ -127,25 +106,19 @@ impl AgentPolicy {
     }
 
     /// The network.
-    pub fn model(&self) -> &AgentModel {
+    pub fn model(&self) -> &BoxedModel {
         &self.model
     }
 
     /// Greedy decisions for `obs` (what [`DecisionPolicy::decide`] takes at
     /// an agent step; not counted in its statistics).
     pub fn decide_observation(&mut self, obs: &Observation) -> Decisions {
-        match &*self.model {
-            AgentModel::F32(f) => f.decide(obs, &mut self.scratch),
-            AgentModel::Int8(q) => q.decide(obs, &mut self.scratch),
-        }
+        self.model.decide(obs, &mut self.scratch)
     }
 
     /// Logits for `obs` (layout of `agent_core::forward_f32_logits`).
     pub fn logits(&mut self, obs: &Observation) -> [f32; agent_core::dims::N_LOGITS] {
-        match &*self.model {
-            AgentModel::F32(f) => f.logits(obs, &mut self.scratch),
-            AgentModel::Int8(q) => q.logits(obs, &mut self.scratch),
-        }
+        self.model.logits(obs, &mut self.scratch)
     }
 }
 

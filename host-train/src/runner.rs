@@ -2,8 +2,8 @@
 //! `rlvo run`, `rlvo demo` and evaluations. Decision making is a small trait
 //! so heuristics, fixed policies and (later) the agent plug in the same way.
 
-use std::time::Instant;
-
+use agent_core::FrameStep;
+use firmware_sim::host::HostClock;
 use vo_core::report::FrameReport;
 use vo_core::{storage_bytes, Camera, Config, Decisions, ImageView, Se3, Stage, Vo};
 
@@ -262,23 +262,15 @@ pub fn run_vo(
     };
     let mut out = RunOutput::default();
     let (mut stamps, mut poses) = (Vec::new(), Vec::new());
+    let mut driver = FrameStep::new(HostClock::default());
     for i in 0..n {
         let (pixels, t, gt) = frames.frame(i)?;
         let view = ImageView::new(&pixels, camera.width as usize, camera.height as usize)
             .map_err(Error::from)?;
         // Track, let the policy decide on the tracked frame, finish it; the
         // time is the VO's (both halves), not the policy's.
-        let t0 = Instant::now();
-        vo.track(view, t, gt.as_ref())?;
-        let mut secs = t0.elapsed().as_secs_f64();
-        if vo.awaiting_decision() {
-            let dec = policy.decide(vo.report());
-            let t1 = Instant::now();
-            vo.decide(dec)?;
-            secs += t1.elapsed().as_secs_f64();
-        }
-        let r = vo.report();
-        let ms = secs * 1e3;
+        let (r, ticks) = driver.step(&mut *vo, view, t, gt.as_ref(), |r| policy.decide(r))?;
+        let ms = ticks.vo as f64 / 1e6;
         out.rows.push(FrameRow {
             frame: i,
             timestamp: t,

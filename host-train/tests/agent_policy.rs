@@ -2,7 +2,7 @@
 //! f32 blob, on a short synthetic sequence (no dataset needed).
 
 use host_train::agent_policy::{
-    from_policy_arg, int8_from_f32_blob, record_observations, AgentModel, AgentPolicy,
+    from_policy_arg, int8_from_f32_blob, record_observations, AgentPolicy,
 };
 use host_train::demo::{demo_sequence, DemoWorld};
 use host_train::runner::{run_vo, DecisionPolicy, RenderedFrames};
@@ -39,7 +39,10 @@ fn f32_and_int8_blobs_drive_the_vo() {
 
     for (blob, want_int8) in [(&f32_blob, false), (&int8_blob, true)] {
         let mut policy = AgentPolicy::from_blob(blob, "test").unwrap();
-        assert_eq!(matches!(policy.model(), AgentModel::Int8(_)), want_int8);
+        assert_eq!(
+            matches!(policy.model(), agent_core::LoadedModel::Int8(_)),
+            want_int8
+        );
         let out = run_vo(&seq, vo_core::Config::default(), &mut policy, None, false).unwrap();
         eprintln!(
             "{}: {} agent steps, tracked {}, keyframes {}",

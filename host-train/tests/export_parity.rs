@@ -9,7 +9,7 @@ use agent_core::{forward_f32_logits, ModelF32, Provenance};
 use burn::tensor::Device;
 use host_train::rl::env::Observation;
 use host_train::rl::learn::actor_params::f32_blob;
-use host_train::rl::learn::model::{ActorCritic, Batch, ModelConfig, LOGITS};
+use host_train::rl::learn::model::{ActorCritic, Batch, ModelConfig, N_LOGITS};
 use host_train::rl::learn::normalizer::RunningNorm;
 use host_train::rl::learn::weights;
 use host_train::rl::rng::Rng;
@@ -88,7 +88,7 @@ fn burn_actor_matches_agent_core_f32_reference() {
             .into_data()
             .try_to_vec::<f32>()
             .unwrap();
-        for (o, row) in chunk.iter().zip(logits.chunks(LOGITS)) {
+        for (o, row) in chunk.iter().zip(logits.chunks(N_LOGITS)) {
             let mut a = agent_core::Observation::<180>::new(o.stats);
             for k in &o.keypoints {
                 assert!(a.push(k[0], k[1], k[2]));

@@ -24,18 +24,4 @@ impl Decisions {
         keyframe: None,
         grid_cell_px: None,
     };
-
-    /// Decisions from the agent's two head indices (keyframe head: 0 = no,
-    /// 1 = yes; grid head: index into [`GRID_CELL_SIZES`]). Out-of-range
-    /// indices leave that decision to the heuristic.
-    pub fn from_action_indices(keyframe: usize, grid: usize) -> Decisions {
-        Decisions {
-            keyframe: match keyframe {
-                0 => Some(false),
-                1 => Some(true),
-                _ => None,
-            },
-            grid_cell_px: GRID_CELL_SIZES.get(grid).copied(),
-        }
-    }
 }

@@ -62,6 +62,31 @@ pub enum Command {
     /// Grid search of the VO heuristic's thresholds on procedural training
     /// sequences; writes the best configuration (TOML + JSON).
     GridSearch(grid_search::GridSearchArgs),
+    /// Train, export, rl-eval and rl-bench need the `train` feature (burn);
+    /// without it they say how to get it.
+    #[cfg(not(feature = "train"))]
+    #[command(external_subcommand)]
+    NeedsTrain(Vec<String>),
+}
+
+/// The subcommands that exist only with the `train` feature.
+#[cfg(not(feature = "train"))]
+const TRAIN_COMMANDS: [&str; 4] = ["train", "export", "rl-eval", "rl-bench"];
+
+/// The error of a subcommand this build does not have.
+#[cfg(not(feature = "train"))]
+fn needs_train(args: &[String]) -> Box<dyn std::error::Error> {
+    let name = args.first().map(String::as_str).unwrap_or("");
+    if TRAIN_COMMANDS.contains(&name) {
+        format!(
+            "`rlvo {name}` needs the `train` feature (PPO on burn), which this binary was built \
+             without; build with the default features, e.g. \
+             `cargo run --release -p host-train --bin rlvo -- {name} ...`"
+        )
+        .into()
+    } else {
+        format!("unknown subcommand `{name}` (see `rlvo --help`)").into()
+    }
 }
 
 /// Run the parsed command line.
@@ -85,6 +110,8 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::Firmware(a) => firmware::run(&a)?,
         Command::Record(a) => record::run(&a)?,
         Command::GridSearch(a) => grid_search::run(&a)?,
+        #[cfg(not(feature = "train"))]
+        Command::NeedsTrain(args) => return Err(needs_train(&args)),
     }
     Ok(())
 }

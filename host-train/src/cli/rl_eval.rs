@@ -10,7 +10,7 @@ use clap::Args;
 use crate::agent_policy::AgentPolicy;
 use crate::rl::env::vo_env::VoEnv;
 use crate::rl::env::vo_eval::{evaluate_episodes, EvalSummary};
-use crate::rl::env::{Action, GRID_ACTIONS, KEYFRAME_ACTIONS};
+use crate::rl::env::{Action, N_GRID, N_KEYFRAME};
 use crate::rl::export::checkpoint::Checkpoint;
 use crate::rl::learn::ppo::Trainer;
 use crate::rl::learn::train_config::vo_setup;
@@ -130,8 +130,8 @@ fn baselines(
     let mut rng = Rng::new(7);
     let random = evaluate_episodes(episodes, env, vo, &mut |_| {
         Some(Action {
-            keyframe: rng.below(KEYFRAME_ACTIONS),
-            grid: rng.below(GRID_ACTIONS),
+            keyframe: rng.below(N_KEYFRAME),
+            grid: rng.below(N_GRID),
         })
     });
     // Heuristic: the VO's own rule decides every frame (the baseline).

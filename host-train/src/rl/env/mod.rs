@@ -27,11 +27,11 @@ pub const PRIVILEGED: usize = 7;
 /// Most keypoints an observation may carry (the reference's 180).
 pub const MAX_KEYPOINTS: usize = DEFAULT_KEYPOINTS;
 
-/// Options of the keyframe head (no / yes).
-pub const KEYFRAME_ACTIONS: usize = 2;
+/// The action heads' sizes (keyframe no / yes; one grid option per
+/// `vo_core::GRID_CELL_SIZES`), as the exported network has them.
+pub use agent_core::dims::{N_GRID, N_KEYFRAME};
 
-/// Options of the grid-size head (one per `vo_core::GRID_CELL_SIZES`).
-pub const GRID_ACTIONS: usize = vo_core::GRID_CELL_SIZES.len();
+const _: () = assert!(N_GRID == vo_core::GRID_CELL_SIZES.len());
 
 /// What the agent (actor) and the privileged critic see at one step.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -62,14 +62,10 @@ impl Observation {
     }
 }
 
-/// The agent's decision: one index per head.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Action {
-    /// Keyframe head: 0 = no, 1 = yes.
-    pub keyframe: usize,
-    /// Grid head: index into `vo_core::GRID_CELL_SIZES`.
-    pub grid: usize,
-}
+/// The agent's decision: one index per head (`agent-core`'s, so training
+/// and the exported network map head indices to VO decisions the same way,
+/// through [`Action::decisions`]).
+pub use agent_core::Action;
 
 /// Result of one environment step.
 #[derive(Clone, Debug, PartialEq)]
@@ -95,7 +91,8 @@ pub struct StepInfo {
     /// The episode ended because the env failed (VO lost), not by running
     /// out of data.
     pub failed: bool,
-    /// Seconds this step spent in the VO (0 when not measured).
+    /// Seconds in the VO of the frame this step finished, tracking and
+    /// decision (0 when not measured).
     pub vo_s: f32,
     /// Seconds this step spent producing the image (rendering or loading).
     pub render_s: f32,

@@ -29,6 +29,8 @@ use crate::error::{Error, Result};
 use crate::rl::rng::Rng;
 use crate::runner::FrameSource;
 use crate::synth::{FrameBuffer, SynthSequence};
+use agent_core::FrameStep;
+use firmware_sim::host::HostClock;
 
 /// A sequence held in memory: greyscale frames, ground-truth poses
 /// (`T_world_cam`) and timestamps, at the training resolution.
@@ -213,6 +215,8 @@ pub struct VoEnv {
     config: VoEnvConfig,
     vo_config: Config,
     vo: Option<Vo<Vec<u8>>>,
+    /// Drives the VO frame by frame, as the runner and the firmware do.
+    driver: FrameStep<HostClock>,
     rng: Rng,
     clip: Clip,
     frame: FrameBuffer,
@@ -257,6 +261,7 @@ impl VoEnv {
             e_tran: None,
             valid: false,
             fixed: None,
+            driver: FrameStep::new(HostClock::default()),
         }
     }
 
@@ -331,12 +336,12 @@ impl VoEnv {
     /// Track frame `self.t` (its keyframe decision stays open at an agent
     /// step, for the next `step`); returns (report clone, vo seconds, frame
     /// fetch/render seconds).
-    fn track(&mut self) -> (Option<vo_core::FrameReport>, f32, f32) {
+    fn track(&mut self) -> (Option<vo_core::FrameReport>, f32) {
         let t_render = Instant::now();
         let (view, gt, ts) = match (&self.clip, &self.source) {
             (Clip::Stored(seq), Source::Pool(pool)) => {
                 let Some(f) = pool.get(*seq) else {
-                    return (None, 0.0, 0.0);
+                    return (None, 0.0);
                 };
                 let (w, h) = (f.camera.width as usize, f.camera.height as usize);
                 let (Some(img), Some(&gt), Some(&ts)) = (
@@ -344,13 +349,13 @@ impl VoEnv {
                     f.poses.get(self.t),
                     f.timestamps.get(self.t),
                 ) else {
-                    return (None, 0.0, 0.0);
+                    return (None, 0.0);
                 };
                 (ImageView::new(img, w, h).ok(), gt, ts)
             }
             (Clip::Rendered(seq), _) => {
                 if seq.render(self.t, &mut self.frame).is_err() {
-                    return (None, 0.0, 0.0);
+                    return (None, 0.0);
                 }
                 (
                     self.frame.view().ok(),
@@ -358,15 +363,17 @@ impl VoEnv {
                     self.frame.timestamp(),
                 )
             }
-            _ => return (None, 0.0, 0.0),
+            _ => return (None, 0.0),
         };
         let render_s = t_render.elapsed().as_secs_f32();
-        let t_vo = Instant::now();
         let report = match (self.vo.as_mut(), view) {
-            (Some(vo), Some(view)) => vo.track(view, ts, Some(&gt)).ok().cloned(),
+            (Some(vo), Some(view)) => match self.driver.track(vo, view, ts, Some(&gt)) {
+                Ok(_) => Some(vo.report().clone()),
+                Err(_) => None,
+            },
             _ => None,
         };
-        (report, t_vo.elapsed().as_secs_f32(), render_s)
+        (report, render_s)
     }
 
     /// Pick the next episode: `(clip, start, end, camera)`.
@@ -426,7 +433,7 @@ impl Env for VoEnv {
         } else if let Some(vo) = self.vo.as_mut() {
             vo.reset();
         }
-        let (report, _, _) = self.track();
+        let (report, _) = self.track();
         self.valid = false;
         match report {
             Some(r) => observe(&r, self.privileged()),
@@ -462,21 +469,21 @@ impl VoEnv {
     pub fn step_with(&mut self, action: Option<Action>) -> Step {
         let decided = self.valid;
         let decisions = match action {
-            Some(a) if decided => Decisions::from_action_indices(a.keyframe, a.grid),
+            Some(a) if decided => a.decisions(&GRID_CELL_SIZES),
             _ => Decisions::HEURISTIC,
         };
-        let t_decide = Instant::now();
-        let inserted = match self.vo.as_mut() {
-            Some(vo) => vo.decide(decisions).ok().map(|r| r.keyframe_inserted),
+        let finished = match self.vo.as_mut() {
+            Some(vo) => self.driver.finish(vo, decisions).ok(),
             None => None,
         };
-        let decide_s = t_decide.elapsed().as_secs_f32();
+        // the VO time of the frame this step finished (tracking + decision)
+        let vo_s = finished.map_or(0.0, |(_, ticks)| ticks.vo as f32 * 1e-9);
+        let inserted = finished.map(|(r, _)| r.keyframe_inserted);
         self.t += 1;
-        let (report, vo_s, render_s) = match inserted {
+        let (report, render_s) = match inserted {
             Some(_) => self.track(),
-            None => (None, 0.0, 0.0),
+            None => (None, 0.0),
         };
-        let vo_s = vo_s + decide_s;
         let inserted = inserted.unwrap_or(false);
         let Some(report) = report else {
             // The VO rejected the frame: end the episode as a failure.

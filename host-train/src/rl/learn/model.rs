@@ -27,28 +27,15 @@ use burn::tensor::activation::{relu, softmax};
 use burn::tensor::{Device, Tensor, TensorData};
 use vo_core::report::MAP_STATS;
 
-use crate::rl::env::{Observation, GRID_ACTIONS, KEYFRAME_ACTIONS, PRIVILEGED};
+pub use agent_core::dims::{
+    ACTOR_IN, D_MODEL, ENC_OUT, HEAD_DIM, HIDDEN, KP_FEATURES, N_HEADS, N_LOGITS, N_QUERIES,
+};
+
+use crate::rl::env::{Observation, PRIVILEGED};
 use crate::rl::rng::Rng;
 
-/// Per-keypoint input width (inverse depth, u, v).
-pub const KEYPOINT_DIM: usize = 3;
-/// Width of the keypoint embedding and of each query token.
-pub const EMBED_DIM: usize = 64;
-/// Number of learned query tokens.
-pub const QUERIES: usize = 4;
-/// Attention heads.
-pub const HEADS: usize = 4;
-/// Width of one head.
-pub const HEAD_DIM: usize = EMBED_DIM / HEADS;
-/// Encoder output width (`QUERIES * EMBED_DIM`).
-pub const ENCODED: usize = QUERIES * EMBED_DIM;
-/// Hidden width of actor and critic.
-pub const HIDDEN: usize = 256;
-/// Actor logits (keyframe head then grid head).
-pub const LOGITS: usize = KEYFRAME_ACTIONS + GRID_ACTIONS;
-/// Actor input width.
-pub const ACTOR_IN: usize = MAP_STATS + ENCODED;
-/// Critic input width.
+/// Critic input width (the actor's input and the privileged values; the
+/// critic is host-only, so not an `agent-core` dimension).
 pub const CRITIC_IN: usize = ACTOR_IN + PRIVILEGED;
 /// LayerNorm epsilon (burn's and PyTorch's default; the encoder's forward
 /// uses it directly, and the exported blob header carries it).
@@ -90,7 +77,7 @@ pub struct KeypointEncoder {
     pub embed: Linear,
     /// `LayerNorm(64)` after the embedding.
     pub norm: LayerNorm,
-    /// The learned query tokens, `[QUERIES, EMBED_DIM]`.
+    /// The learned query tokens, `[N_QUERIES, D_MODEL]`.
     pub queries: Param<Tensor<2>>,
     /// Query projection.
     pub q_proj: Linear,
@@ -104,22 +91,22 @@ pub struct KeypointEncoder {
 
 impl KeypointEncoder {
     fn new(rng: &mut Rng, device: &Device) -> KeypointEncoder {
-        let q: Vec<f32> = (0..QUERIES * EMBED_DIM)
+        let q: Vec<f32> = (0..N_QUERIES * D_MODEL)
             .map(|_| rng.normal() as f32)
             .collect();
         KeypointEncoder {
-            embed: dense(KEYPOINT_DIM, EMBED_DIM, 1.0, rng, device),
-            norm: LayerNormConfig::new(EMBED_DIM)
+            embed: dense(KP_FEATURES, D_MODEL, 1.0, rng, device),
+            norm: LayerNormConfig::new(D_MODEL)
                 .with_epsilon(f64::from(LN_EPS))
                 .init(device),
             queries: Param::from_tensor(Tensor::from_data(
-                TensorData::new(q, [QUERIES, EMBED_DIM]),
+                TensorData::new(q, [N_QUERIES, D_MODEL]),
                 device,
             )),
-            q_proj: dense(EMBED_DIM, EMBED_DIM, 1.0, rng, device),
-            k_proj: dense(EMBED_DIM, EMBED_DIM, 1.0, rng, device),
-            v_proj: dense(EMBED_DIM, EMBED_DIM, 1.0, rng, device),
-            out_proj: dense(EMBED_DIM, EMBED_DIM, 1.0, rng, device),
+            q_proj: dense(D_MODEL, D_MODEL, 1.0, rng, device),
+            k_proj: dense(D_MODEL, D_MODEL, 1.0, rng, device),
+            v_proj: dense(D_MODEL, D_MODEL, 1.0, rng, device),
+            out_proj: dense(D_MODEL, D_MODEL, 1.0, rng, device),
         }
     }
 
@@ -129,7 +116,7 @@ impl KeypointEncoder {
         let [b, k, _] = keypoints.dims();
         let device = keypoints.device();
         if k == 0 || b == 0 {
-            return Tensor::zeros([b, ENCODED], &device);
+            return Tensor::zeros([b, ENC_OUT], &device);
         }
         // Folded per-(query, head) key vectors: fold[i, m*H + h] = sum_d Wk[i, h*16 + d] q[m, h*16 + d].
         let q = self.q_proj.forward(self.queries.val()); // [M, 64]
@@ -137,13 +124,13 @@ impl KeypointEncoder {
             .k_proj
             .weight
             .val()
-            .reshape([EMBED_DIM, HEADS, HEAD_DIM])
+            .reshape([D_MODEL, N_HEADS, HEAD_DIM])
             .swap_dims(0, 1); // [H, 64, 16]
-        let qh = q.reshape([QUERIES, HEADS, HEAD_DIM]).permute([1, 2, 0]); // [H, 16, M]
+        let qh = q.reshape([N_QUERIES, N_HEADS, HEAD_DIM]).permute([1, 2, 0]); // [H, 16, M]
         let fold = wk
             .matmul(qh) // [H, 64, M]
             .permute([1, 2, 0]) // [64, M, H]
-            .reshape([EMBED_DIM, QUERIES * HEADS]);
+            .reshape([D_MODEL, N_QUERIES * N_HEADS]);
         // The embedding is affine in the 3 keypoint values, so LayerNorm's
         // centred activation is h = [p, 1] A with A = [W; b] centred over
         // the 64 channels, its variance the quadratic form [p, 1] G [p, 1]
@@ -156,28 +143,28 @@ impl KeypointEncoder {
         let w = self.embed.weight.val(); // [3, 64]
         let bias = match &self.embed.bias {
             Some(b) => b.val().unsqueeze_dim::<2>(0),
-            None => Tensor::zeros([1, EMBED_DIM], &device),
+            None => Tensor::zeros([1, D_MODEL], &device),
         };
         let a = Tensor::cat(vec![w, bias], 0); // [4, 64]
         let a = a.clone() - a.mean_dim(1); // centred over channels
         let g = a
             .clone()
             .matmul(a.clone().transpose())
-            .div_scalar(EMBED_DIM as f32); // [4, 4]
+            .div_scalar(D_MODEL as f32); // [4, 4]
         let gamma = self.norm.gamma.val().unsqueeze_dim::<2>(0); // [1, 64]
         let beta = match &self.norm.beta {
             Some(b) => b.val().unsqueeze_dim::<2>(0),
-            None => Tensor::zeros([1, EMBED_DIM], &device),
+            None => Tensor::zeros([1, D_MODEL], &device),
         };
         let score_w = (a.clone() * gamma.clone()).matmul(fold.clone()); // [4, M*H]
         let score_b = beta.clone().matmul(fold); // [1, M*H]
         let p1 = Tensor::cat(vec![keypoints, Tensor::ones([b, k, 1], &device)], 2) // [B, K, 4]
-            .reshape([b * k, KEYPOINT_DIM + 1]);
+            .reshape([b * k, KP_FEATURES + 1]);
         let var = (p1.clone().matmul(g) * p1.clone()).sum_dim(1); // [B*K, 1]
         let inv_std = var.add_scalar(LN_EPS).sqrt().recip(); // [B*K, 1]
         let scale = 1.0 / (HEAD_DIM as f32).sqrt();
         let scores = (p1.clone().matmul(score_w) * inv_std.clone() + score_b)
-            .reshape([b, k, QUERIES * HEADS])
+            .reshape([b, k, N_QUERIES * N_HEADS])
             .mul_scalar(scale);
         // Padding gets a large negative score (not -inf: a fully padded row must stay finite).
         let pad = mask
@@ -189,31 +176,31 @@ impl KeypointEncoder {
         let weighted = attn * inv_std.reshape([b, k, 1]); // [B, K, M*H]
         let moments = weighted
             .swap_dims(1, 2)
-            .matmul(p1.reshape([b, k, KEYPOINT_DIM + 1])); // [B, M*H, 4]
-                                                           // attention weights sum to one, so beta passes through unchanged
+            .matmul(p1.reshape([b, k, KP_FEATURES + 1])); // [B, M*H, 4]
+                                                          // attention weights sum to one, so beta passes through unchanged
         let pooled = moments
-            .reshape([b * QUERIES * HEADS, KEYPOINT_DIM + 1])
+            .reshape([b * N_QUERIES * N_HEADS, KP_FEATURES + 1])
             .matmul(a)
             * gamma
             + beta; // [B*M*H, 64]
-        let pooled = pooled.reshape([b, QUERIES, HEADS, EMBED_DIM]);
+        let pooled = pooled.reshape([b, N_QUERIES, N_HEADS, D_MODEL]);
         let wv = self.v_proj.weight.val(); // [64, 64]
-        let mut heads = Vec::with_capacity(HEADS);
-        for h in 0..HEADS {
+        let mut heads = Vec::with_capacity(N_HEADS);
+        for h in 0..N_HEADS {
             let ph = pooled
                 .clone()
-                .slice([0..b, 0..QUERIES, h..h + 1, 0..EMBED_DIM])
-                .reshape([b * QUERIES, EMBED_DIM]);
+                .slice([0..b, 0..N_QUERIES, h..h + 1, 0..D_MODEL])
+                .reshape([b * N_QUERIES, D_MODEL]);
             let wvh = wv
                 .clone()
-                .slice([0..EMBED_DIM, h * HEAD_DIM..(h + 1) * HEAD_DIM]);
+                .slice([0..D_MODEL, h * HEAD_DIM..(h + 1) * HEAD_DIM]);
             heads.push(ph.matmul(wvh)); // [B*M, 16]
         }
         let mut values = Tensor::cat(heads, 1); // [B*M, 64]
         if let Some(bv) = &self.v_proj.bias {
             values = values + bv.val().unsqueeze_dim::<2>(0);
         }
-        let out = self.out_proj.forward(values).reshape([b, ENCODED]);
+        let out = self.out_proj.forward(values).reshape([b, ENC_OUT]);
         let any_valid = mask.sum_dim(1).clamp_max(1.0); // [B, 1]
         out * any_valid
     }
@@ -284,21 +271,21 @@ impl Batch {
             .max()
             .unwrap_or(0);
         let mut stats = Vec::with_capacity(b * MAP_STATS);
-        let mut kp = vec![0.0f32; b * k * KEYPOINT_DIM];
+        let mut kp = vec![0.0f32; b * k * KP_FEATURES];
         let mut mask = vec![0.0f32; b * k];
         let mut privileged = Vec::with_capacity(b * PRIVILEGED);
         for (i, o) in observations.iter().enumerate() {
             stats.extend_from_slice(&o.stats);
             privileged.extend_from_slice(&o.privileged);
             for (j, p) in o.keypoints.iter().take(k).enumerate() {
-                let base = (i * k + j) * KEYPOINT_DIM;
-                kp[base..base + KEYPOINT_DIM].copy_from_slice(p);
+                let base = (i * k + j) * KP_FEATURES;
+                kp[base..base + KP_FEATURES].copy_from_slice(p);
                 mask[i * k + j] = 1.0;
             }
         }
         Batch {
             stats: Tensor::from_data(TensorData::new(stats, [b, MAP_STATS]), device),
-            keypoints: Tensor::from_data(TensorData::new(kp, [b, k, KEYPOINT_DIM]), device),
+            keypoints: Tensor::from_data(TensorData::new(kp, [b, k, KP_FEATURES]), device),
             mask: Tensor::from_data(TensorData::new(mask, [b, k]), device),
             privileged: Tensor::from_data(TensorData::new(privileged, [b, PRIVILEGED]), device),
         }
@@ -315,7 +302,7 @@ impl ActorCritic {
         ActorCritic {
             encoder,
             critic_encoder,
-            actor: Mlp::new(ACTOR_IN, LOGITS, 0.01, &mut rng, device),
+            actor: Mlp::new(ACTOR_IN, N_LOGITS, 0.01, &mut rng, device),
             critic: Mlp::new(CRITIC_IN, 1, 1.0, &mut rng, device),
         }
     }
@@ -376,11 +363,11 @@ mod tests {
             .mul_scalar(1e9)
             .unsqueeze_dim::<3>(1); // [B, 1, K]
         let mut heads = Vec::new();
-        for h in 0..HEADS {
+        for h in 0..N_HEADS {
             let r = h * HEAD_DIM..(h + 1) * HEAD_DIM;
             let qh = q
                 .clone()
-                .slice([0..QUERIES, r.clone()])
+                .slice([0..N_QUERIES, r.clone()])
                 .unsqueeze_dim::<3>(0); // [1, M, 16]
             let kh = keys.clone().slice([0..b, 0..k, r.clone()]); // [B, K, 16]
             let vh = values.clone().slice([0..b, 0..k, r]);
@@ -392,7 +379,7 @@ mod tests {
         let out = e
             .out_proj
             .forward(Tensor::cat(heads, 2))
-            .reshape([b, ENCODED]);
+            .reshape([b, ENC_OUT]);
         out * mask.sum_dim(1).clamp_max(1.0)
     }
 
@@ -409,12 +396,12 @@ mod tests {
                 &device,
             ))
         };
-        e.norm.gamma = random(EMBED_DIM);
-        e.norm.beta = Some(random(EMBED_DIM));
-        e.embed.bias = Some(random(EMBED_DIM));
+        e.norm.gamma = random(D_MODEL);
+        e.norm.beta = Some(random(D_MODEL));
+        e.embed.bias = Some(random(D_MODEL));
         let (b, k) = (5, 9);
         let kp = Tensor::<3>::random(
-            [b, k, KEYPOINT_DIM],
+            [b, k, KP_FEATURES],
             Distribution::Uniform(0.0, 3.0),
             &device,
         );
@@ -426,7 +413,7 @@ mod tests {
             })
             .collect();
         let mask = Tensor::<2>::from_data(TensorData::new(mask, [b, k]), &device);
-        let w = Tensor::<2>::random([b, ENCODED], Distribution::Uniform(-1.0, 1.0), &device);
+        let w = Tensor::<2>::random([b, ENC_OUT], Distribution::Uniform(-1.0, 1.0), &device);
         let ours = e.forward(kp.clone(), mask.clone());
         let reference = reference_encoder(&e, kp, mask);
         let diff: f32 = (ours.clone() - reference.clone()).abs().max().into_scalar();

@@ -18,10 +18,10 @@ use agent_core::Scratch;
 
 use super::buffer::RolloutBuffer;
 use super::grad_clip::clip_global_norm;
-use super::model::{ActorCritic, Batch, ModelConfig, LOGITS};
+use super::model::{ActorCritic, Batch, ModelConfig, N_LOGITS};
 use super::normalizer::RunningNorm;
 use super::weights::{self, SavedParam};
-use crate::rl::env::{Action, Env, Observation, GRID_ACTIONS, KEYFRAME_ACTIONS};
+use crate::rl::env::{Action, Env, Observation, N_GRID, N_KEYFRAME};
 use crate::rl::rng::Rng;
 
 /// PPO hyper-parameters; defaults are the reference's.
@@ -124,7 +124,7 @@ pub struct IterationStats {
     /// Fraction of steps where the env inserted a keyframe (any reason).
     pub keyframe_inserted_rate: f32,
     /// Grid-head choices at valid steps (one count per cell size).
-    pub grid_histogram: [u32; GRID_ACTIONS],
+    pub grid_histogram: [u32; N_GRID],
     /// Episodes finished during the rollout.
     pub episodes: usize,
     /// Episodes that ended by env failure (VO lost).
@@ -405,8 +405,8 @@ impl<E: Env> Trainer<E> {
                     .collect());
 
                 let (logits, value) = self.model.forward(&batch);
-                let lp_kf = log_softmax(logits.clone().slice([0..b, 0..KEYFRAME_ACTIONS]), 1);
-                let lp_grid = log_softmax(logits.slice([0..b, KEYFRAME_ACTIONS..LOGITS]), 1);
+                let lp_kf = log_softmax(logits.clone().slice([0..b, 0..N_KEYFRAME]), 1);
+                let lp_grid = log_softmax(logits.slice([0..b, N_KEYFRAME..N_LOGITS]), 1);
                 let log_prob = lp_kf.clone().gather(1, kf_idx)
                     + lp_grid.clone().gather(1, grid_idx).mul_scalar(grid_w);
                 let ent_kf = (lp_kf.clone().exp() * lp_kf).sum_dim(1).neg();
@@ -486,7 +486,7 @@ impl<E: Env> Trainer<E> {
             .into_data()
             .try_to_vec::<f32>()
             .unwrap_or_default();
-        logits.chunks(LOGITS).map(greedy).collect()
+        logits.chunks(N_LOGITS).map(greedy).collect()
     }
 }
 
@@ -502,7 +502,7 @@ pub fn greedy(row: &[f32]) -> Action {
             .0
     };
     Action {
-        keyframe: argmax(row.get(..KEYFRAME_ACTIONS).unwrap_or(&[])),
-        grid: argmax(row.get(KEYFRAME_ACTIONS..).unwrap_or(&[])),
+        keyframe: argmax(row.get(..N_KEYFRAME).unwrap_or(&[])),
+        grid: argmax(row.get(N_KEYFRAME..).unwrap_or(&[])),
     }
 }

@@ -12,10 +12,10 @@ use vo_core::report::MAP_STATS;
 
 use super::{IterationStats, Trainer};
 use crate::agent_policy::fold;
-use crate::rl::env::{Action, Env, Observation, Step, GRID_ACTIONS, KEYFRAME_ACTIONS};
+use crate::rl::env::{Action, Env, Observation, Step, N_GRID, N_KEYFRAME};
 use crate::rl::learn::actor_params::{model_f32, normaliser};
 use crate::rl::learn::buffer::{Entry, RolloutBuffer};
-use crate::rl::learn::model::{ActorCritic, Batch, LOGITS};
+use crate::rl::learn::model::{ActorCritic, Batch, N_LOGITS};
 use crate::rl::learn::normalizer::RunningNorm;
 use crate::rl::rng::Rng;
 
@@ -57,7 +57,7 @@ fn sample_action(
         return Action::default();
     };
     let logits = actor.logits(&obs.to_agent(), scratch);
-    let (kf, grid) = logits.split_at(KEYFRAME_ACTIONS);
+    let (kf, grid) = logits.split_at(N_KEYFRAME);
     Action {
         keyframe: rng.categorical(kf),
         grid: rng.categorical(grid),
@@ -151,7 +151,7 @@ impl<E: Env> Trainer<E> {
             logits.extend(
                 l.into_iter()
                     .chain(std::iter::repeat(0.0))
-                    .take(chunk.len() * LOGITS),
+                    .take(chunk.len() * N_LOGITS),
             );
             values.extend(
                 v.into_iter()
@@ -186,7 +186,7 @@ impl<E: Env> Trainer<E> {
         let (mut reward_sum, mut valid_count, mut kf_requests, mut kf_inserted) =
             (0.0f64, 0usize, 0usize, 0usize);
         let mut e_tran = (0.0f64, 0usize);
-        let mut grid_hist = [0u32; GRID_ACTIONS];
+        let mut grid_hist = [0u32; N_GRID];
         let mut finished: Vec<(f32, usize)> = Vec::new();
         let mut failures = 0usize;
         let mut all_expert = true;
@@ -292,13 +292,13 @@ impl<E: Env> Trainer<E> {
             .collect();
         let (logits, values) = self.evaluate(&inference, &valid, &device);
         let n_valid = valid.len() - last.len();
-        let mut rows = logits.chunks(LOGITS).zip(values.iter().copied());
+        let mut rows = logits.chunks(N_LOGITS).zip(values.iter().copied());
         for e in steps.iter_mut().flatten().filter(|e| e.observation.valid) {
             let Some((row, value)) = rows.next() else {
                 break;
             };
             e.value = value;
-            let (kf, grid) = row.split_at(KEYFRAME_ACTIONS.min(row.len()));
+            let (kf, grid) = row.split_at(N_KEYFRAME.min(row.len()));
             let mut lp = log_softmax_slice(kf)
                 .get(e.action.keyframe)
                 .copied()
