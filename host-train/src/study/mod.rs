@@ -223,10 +223,11 @@ impl DecisionPolicy for Recording {
         let d = match &mut self.decider {
             Decider::Builtin(p) => p.decide(r),
             Decider::Agent(a) => a.decide(r),
-            Decider::Random if agent_step => Decisions::from_action_indices(
-                self.rng.below(2),
-                self.rng.below(GRID_CELL_SIZES.len()),
-            ),
+            Decider::Random if agent_step => {
+                let keyframe = self.rng.below(2);
+                let grid = self.rng.below(GRID_CELL_SIZES.len());
+                agent_core::Action { keyframe, grid }.decisions(&GRID_CELL_SIZES)
+            }
             Decider::Random => Decisions::HEURISTIC,
         };
         if agent_step {
