@@ -3,7 +3,7 @@
 //! `#![no_std]`, no allocator, no `unsafe`, no panics on input; maths via
 //! `libm`, so host and firmware compute the same bits. The crate holds the
 //! observation type ([`Observation`]), the weight-blob format ([`blob`]),
-//! the f32 reference network ([`reference`]), a folded fast f32 path
+//! the f32 reference network ([`reference`](mod@reference)), a folded fast f32 path
 //! ([`folded`]), an int8 path ([`int8`]) and the decision rules ([`policy`]).
 //!
 //! # The network (exact maths)

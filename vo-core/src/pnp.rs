@@ -11,7 +11,7 @@
 //! resultant is a quartic in `v`. The quartic's coefficients are computed by
 //! polynomial arithmetic here rather than from hand-expanded formulas, and
 //! every solution is polished by Newton steps on the three constraints before
-//! the rigid transform is recovered by [`crate::umeyama`].
+//! the rigid transform is recovered by [`crate::umeyama()`].
 
 use nalgebra::{SMatrix, SVector};
 
