@@ -1,7 +1,7 @@
 use super::*;
 use crate::config::InitMode;
 use crate::geometry::So3;
-use crate::report::MAX_INV_DEPTH;
+use crate::report::{Failure, MAX_INV_DEPTH};
 use crate::testscene;
 use crate::umeyama;
 
@@ -275,16 +275,24 @@ fn blank_frames_fail_relocalise_then_reset() {
     let blank = std::vec![255u8; 376 * 240];
     let view = ImageView::new(&blank, 376, 240).unwrap();
     let mut stages = std::vec::Vec::new();
+    let mut causes = std::vec::Vec::new();
     for k in 0..7 {
         let gt = testscene::pose(20 + k, 0.08);
-        stages.push(
-            vo.process(view, 0.0, Decisions::HEURISTIC, Some(&gt))
-                .unwrap()
-                .stage,
-        );
+        let r = vo
+            .process(view, 0.0, Decisions::HEURISTIC, Some(&gt))
+            .unwrap();
+        stages.push(r.stage);
+        causes.push(r.failure);
     }
     assert_eq!(stages[0], Stage::Relocalising);
     assert!(stages.contains(&Stage::Lost), "{stages:?}");
+    // the cause is reported where tracking failed and again at the reset,
+    // nowhere else
+    for (s, c) in stages.iter().zip(&causes).skip(1) {
+        let expect = (*s == Stage::Lost).then_some(Failure::BadImage);
+        assert_eq!(*c, expect, "{stages:?} {causes:?}");
+    }
+    assert_eq!(causes[0], Some(Failure::BadImage));
     // a good frame close to the last keyframe relocalises
     let mut vo = new_vo(Config::default());
     let _ = run(&mut vo, 20, 0.08, Decisions::HEURISTIC);
@@ -444,4 +452,176 @@ fn reset_restarts_initialisation() {
     assert_eq!(vo.stage(), Stage::Initialising);
     let r = run(&mut vo, 12, 0.08, Decisions::HEURISTIC);
     assert!(!r.est.is_empty());
+}
+
+/// Frame `k` of a drive straight down the test room along the optical
+/// axis (`step` metres a frame): the driving case, where the tracks near the
+/// focus of expansion barely move.
+fn forward_frame(k: usize, step: f64) -> (Se3, std::vec::Vec<u8>) {
+    let gt = Se3::new(So3::identity(), Vec3::new(0.1, 0.0, step * k as f64));
+    (gt, testscene::render(&testscene::camera(), &gt))
+}
+
+/// First tracking frame and resets over `frames` frames of forward motion.
+fn forward_run(cfg: Config, frames: usize) -> (Option<usize>, usize, Run) {
+    let mut vo = new_vo(cfg);
+    let mut first = None;
+    let mut r = Run {
+        est: std::vec::Vec::new(),
+        truth: std::vec::Vec::new(),
+        resets: 0,
+        keyframes: 0,
+        poses: std::vec::Vec::new(),
+    };
+    for k in 0..frames {
+        let (gt, img) = forward_frame(k, 0.12);
+        let view = ImageView::new(&img, 376, 240).unwrap();
+        let rep = vo
+            .process(view, k as f64 * 0.1, Decisions::HEURISTIC, Some(&gt))
+            .unwrap();
+        r.resets += (rep.stage == Stage::Lost) as usize;
+        if rep.stage == Stage::Tracking {
+            first.get_or_insert(k);
+            r.est.push(rep.pose.translation);
+            r.truth.push(gt.translation);
+        }
+    }
+    (first, r.resets, r)
+}
+
+#[test]
+fn forward_motion_initialises_by_parallax_within_five_frames() {
+    let (first, resets, r) = forward_run(fine_grid(), 30);
+    std::eprintln!(
+        "forward motion: tracking from frame {first:?}, {resets} resets, {} tracked",
+        r.est.len()
+    );
+    assert!(
+        first.is_some_and(|f| f <= 5),
+        "first tracked frame {first:?}"
+    );
+    assert_eq!(resets, 0);
+    assert!(r.est.len() >= 24, "tracked {}", r.est.len());
+    let e = ate(&r);
+    assert!(e < 0.03, "ATE {e}");
+    // the median-disparity rule alone starts far later on the same frames
+    let disparity_only = Config {
+        init_min_parallax_deg: 90.0,
+        ..fine_grid()
+    };
+    let (late, _, _) = forward_run(disparity_only, 30);
+    assert!(
+        late.is_none_or(|f| f > 5 + 3),
+        "disparity rule from {late:?}"
+    );
+}
+
+#[test]
+fn a_short_blackout_relocalises_in_the_same_map() {
+    // 40 frames tracked, 3 blank frames (a tunnel, a covered lens), then
+    // the trajectory goes on: relocalised against the recent keyframes, no
+    // reset, and one Sim3 fits the poses before and after (same scale)
+    let mut vo = new_vo(fine_grid());
+    let blank = std::vec![255u8; 376 * 240];
+    let (mut before, mut after) = (std::vec::Vec::new(), std::vec::Vec::new());
+    let (mut resets, mut recovered) = (0, 0);
+    for k in 0..70 {
+        let (gt, img) = room_frame(k, 0.08);
+        let dark = (40..43).contains(&k);
+        let img = if dark { &blank } else { &img };
+        let view = ImageView::new(img, 376, 240).unwrap();
+        let rep = vo
+            .process(view, k as f64 * 0.05, Decisions::HEURISTIC, Some(&gt))
+            .unwrap();
+        if k == 40 {
+            assert_eq!(rep.stage, Stage::Relocalising);
+            assert_eq!(rep.failure, Some(Failure::BadImage));
+        }
+        resets += (rep.stage == Stage::Lost) as usize;
+        recovered +=
+            (rep.stage == Stage::Tracking && rep.previous_stage == Stage::Relocalising) as usize;
+        if rep.stage == Stage::Tracking {
+            let side = if k < 40 { &mut before } else { &mut after };
+            side.push((rep.pose.translation, gt.translation));
+        }
+    }
+    assert_eq!(resets, 0);
+    assert_eq!(recovered, 1);
+    assert!(
+        after.len() >= 25,
+        "tracked {} after the blackout",
+        after.len()
+    );
+    // the alignment of the frames before the blackout also fits those after
+    let (e, t): (std::vec::Vec<Vec3>, std::vec::Vec<Vec3>) = before.iter().copied().unzip();
+    let s = umeyama(&e, &t, true).unwrap();
+    let err = |v: &[(Vec3, Vec3)]| {
+        let se: f64 = v
+            .iter()
+            .map(|(e, t)| (s.transform(e) - t).norm_squared())
+            .sum();
+        libm::sqrt(se / v.len() as f64)
+    };
+    let (eb, ea) = (err(&before), err(&after));
+    std::eprintln!("blackout: ATE before {eb:.4} m, after (same alignment) {ea:.4} m");
+    assert!(ea < 0.05, "after the blackout {ea} m (before {eb} m)");
+}
+
+/// Frame `k` of a move-then-turn: 15 frames sideways and forward (to
+/// initialise), then a turn on the spot at 1.5 degrees a frame.
+fn turn_frame(k: usize) -> Se3 {
+    let m = k.min(15) as f64;
+    let turn = k.saturating_sub(15) as f64 * 1.5f64.to_radians();
+    Se3::new(
+        So3::exp(&Vec3::new(0.0, turn, 0.0)),
+        Vec3::new(0.03 * m, 0.0, 0.04 * m),
+    )
+}
+
+/// Frames tracked, resets and the largest rotation error (degrees).
+fn turn_run(cfg: Config, frames: usize) -> (usize, usize, f64) {
+    let mut vo = new_vo(cfg);
+    let (mut tracked, mut resets, mut worst) = (0, 0, 0.0f64);
+    let mut first: Option<(Se3, Se3)> = None;
+    for k in 0..frames {
+        let gt = turn_frame(k);
+        let img = testscene::render(&testscene::camera(), &gt);
+        let view = ImageView::new(&img, 376, 240).unwrap();
+        let rep = vo
+            .process(view, k as f64 * 0.05, Decisions::HEURISTIC, Some(&gt))
+            .unwrap();
+        resets += (rep.stage == Stage::Lost) as usize;
+        if rep.stage == Stage::Tracking {
+            tracked += 1;
+            // rotation relative to the first tracked frame, estimate vs truth
+            let (e0, g0) = *first.get_or_insert((rep.pose, gt));
+            let de = e0.rotation.inverse() * rep.pose.rotation;
+            let dg = g0.rotation.inverse() * gt.rotation;
+            let err = (dg.inverse() * de).log().norm().to_degrees();
+            worst = worst.max(err);
+        }
+    }
+    (tracked, resets, worst)
+}
+
+#[test]
+fn rotation_only_motion_keeps_tracking_against_the_map() {
+    // 15 + 45 frames: a 67-degree turn, the initial map leaves the view
+    let (tracked, resets, worst) = turn_run(fine_grid(), 60);
+    std::eprintln!(
+        "turn on the spot: tracked {tracked}/60, {resets} resets, rotation error <= {worst:.2} deg"
+    );
+    assert_eq!(resets, 0);
+    assert!(tracked >= 50, "tracked {tracked}");
+    assert!(worst < 2.0, "rotation error {worst} deg");
+    // without the rotation-only fallback the same turn is lost
+    let (t_off, r_off, _) = turn_run(
+        Config {
+            rotation_fallback: false,
+            ..fine_grid()
+        },
+        60,
+    );
+    std::eprintln!("without the fallback: tracked {t_off}/60, {r_off} resets");
+    assert!(r_off > 0 || t_off < tracked, "{t_off} {r_off}");
 }
