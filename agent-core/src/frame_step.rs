@@ -1,14 +1,14 @@
 //! One frame through the VO with the agent steering: track the frame, let
 //! the policy decide at an agent step, finish the frame.
 //!
-//! The host runner (`host_train::runner::run_vo`), the RL environment
-//! (`host_train::rl::env::vo_env::VoEnv`) and the firmware loop
-//! (`firmware_sim::firmware::Firmware`) all drive the VO through
-//! [`FrameStep`], so they agree on when the policy is asked (only while
+//! The host runner (`host_train::runner::run_vo`) and the RL environment
+//! (`host_train::rl::env::vo_env::VoEnv`) drive the VO through
+//! [`FrameStep`] (the firmware loop, `firmware_sim::firmware::Firmware`,
+//! follows the same order with its finer tick breakdown), so they agree on when the policy is asked (only while
 //! [`Vo::awaiting_decision`]: the VO tracks now and tracked at the previous
 //! frame), on what it sees (the tracked frame's report, before any keyframe
 //! insertion) and on how the frame's time splits between the VO and the
-//! policy. The runner and the firmware run both halves in one call
+//! policy. The runner runs both halves in one call
 //! ([`FrameStep::step`]); the RL environment returns the observation to
 //! its trainer between them ([`FrameStep::track`], then
 //! [`FrameStep::finish`] with the trainer's action).
