@@ -224,7 +224,8 @@ impl Frame<'_> {
     /// ([`GT_QUATERNION_TOLERANCE`]).
     pub fn check(&self, previous: Option<f64>) -> Result<(), Error> {
         let t = self.timestamp;
-        if !t.is_finite() || previous.is_some_and(|p| !(t > p)) {
+        // both finite here (a previous frame passed this check): `<=` is exact
+        if !t.is_finite() || previous.is_some_and(|p| t <= p) {
             return Err(Error::Timestamp { frame: self.index });
         }
         if let Some(p) = &self.gt_pose {
