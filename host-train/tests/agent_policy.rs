@@ -72,9 +72,9 @@ fn corrupt_blobs_are_clear_errors() {
     let mid = flipped.len() / 2;
     flipped[mid] ^= 0x40;
     let cases: [(&[u8], &str); 3] = [
-        (&flipped, "CrcMismatch"),
-        (&good[..good.len() / 3], "Truncated"),
-        (b"not a blob at all", "BadMagic"),
+        (&flipped, "CRC32 mismatch"),
+        (&good[..good.len() / 3], "truncated"),
+        (b"not a blob at all", "bad magic"),
     ];
     for (bytes, want) in cases {
         let err = AgentPolicy::from_blob(bytes, "bad.postcard")
