@@ -1,6 +1,6 @@
 //! Reinforcement learning of the VO agent, folded by concept:
 //!
-//! - [`env`]: the environment interface and the environments (VO, CartPole,
+//! - [`mod@env`]: the environment interface and the environments (VO, CartPole,
 //!   the keypoint task), always built;
 //! - [`learn`]: the rollout buffer and normaliser (always built), and the
 //!   burn network, PPO and the training configuration (feature `train`);
