@@ -47,7 +47,7 @@ pub fn optimize_pose(
     outlier_px: f64,
     iterations: u32,
 ) -> Option<Se3> {
-    let t = gauss_newton(
+    let t = lm_pass::<6, FullPose>(
         cam,
         t_c_w,
         points,
@@ -56,7 +56,7 @@ pub fn optimize_pose(
         f64::INFINITY,
         iterations,
     )?;
-    gauss_newton(
+    lm_pass::<6, FullPose>(
         cam,
         &t,
         points,
@@ -67,7 +67,64 @@ pub fn optimize_pose(
     )
 }
 
-fn gauss_newton(
+/// The parameter block a Levenberg-Marquardt pass optimises: the
+/// left perturbation `exp(xi) * T_cam_world` restricted to `N` of its six
+/// coordinates. One loop serves the full pose and the rotation alone.
+trait PoseBlock<const N: usize> {
+    /// Jacobian row of one residual coordinate with respect to the block,
+    /// given that row `(a, b, c)` of the projection Jacobian at the camera
+    /// point `pc`.
+    fn row(a: f64, b: f64, c: f64, pc: &Vec3) -> [f64; N];
+    /// The twist (translation, rotation) of a step of the block.
+    fn twist(dx: &[f64; N]) -> Vec6;
+}
+
+/// The full pose: translation and rotation.
+struct FullPose;
+
+impl PoseBlock<6> for FullPose {
+    #[inline]
+    fn row(a: f64, b: f64, c: f64, pc: &Vec3) -> [f64; 6] {
+        // d(pc)/d(xi) = [I | -hat(pc)] for the left perturbation exp(xi) * T
+        [
+            -a,
+            -b,
+            -c,
+            -(b * -pc.z + c * pc.y),
+            -(a * pc.z + c * -pc.x),
+            -(a * -pc.y + b * pc.x),
+        ]
+    }
+    #[inline]
+    fn twist(dx: &[f64; 6]) -> Vec6 {
+        Vec6::from_column_slice(dx)
+    }
+}
+
+/// The rotation about the camera centre.
+struct RotationOnly;
+
+impl PoseBlock<3> for RotationOnly {
+    #[inline]
+    fn row(a: f64, b: f64, c: f64, pc: &Vec3) -> [f64; 3] {
+        // d(pc)/d(w) = -hat(pc) for the left rotation exp(w) * T
+        [
+            -(b * -pc.z + c * pc.y),
+            -(a * pc.z + c * -pc.x),
+            -(a * -pc.y + b * pc.x),
+        ]
+    }
+    #[inline]
+    fn twist(dw: &[f64; 3]) -> Vec6 {
+        Vec6::new(0.0, 0.0, 0.0, dw[0], dw[1], dw[2])
+    }
+}
+
+/// One robust Levenberg-Marquardt pass over the block `B` of the pose:
+/// residuals above `cut` switched off, the diagonal damped until the step
+/// lowers the cost. `None` when fewer than 3 points are usable or the
+/// system is singular or non-finite.
+fn lm_pass<const N: usize, B: PoseBlock<N>>(
     cam: &Camera,
     t_c_w: &Se3,
     points: &[Vec3],
@@ -79,8 +136,8 @@ fn gauss_newton(
     let mut t = *t_c_w;
     let mut cost = pose_cost(cam, &t, points, pixels, huber_px, cut);
     for _ in 0..iterations {
-        let mut h = [[0.0f64; 6]; 6];
-        let mut g = [0.0f64; 6];
+        let mut h = [[0.0f64; N]; N];
+        let mut g = [0.0f64; N];
         let mut used = 0usize;
         for (p, uv) in points.iter().zip(pixels.iter()) {
             let pc = t.transform(p);
@@ -93,17 +150,8 @@ fn gauss_newton(
                 continue;
             }
             let w = huber_weight(rn, huber_px);
-            // d(pc)/d(xi) = [I | -hat(pc)] for the left perturbation exp(xi) * T
             for row in 0..2 {
-                let (a, b, c) = (jp[(row, 0)], jp[(row, 1)], jp[(row, 2)]);
-                let j = [
-                    -a,
-                    -b,
-                    -c,
-                    -(b * -pc.z + c * pc.y),
-                    -(a * pc.z + c * -pc.x),
-                    -(a * -pc.y + b * pc.x),
-                ];
+                let j = B::row(jp[(row, 0)], jp[(row, 1)], jp[(row, 2)], &pc);
                 accumulate(&mut h, &mut g, &j, r[row], w);
             }
             used += 1;
@@ -118,11 +166,11 @@ fn gauss_newton(
         let mut lambda = 1e-4;
         for _ in 0..6 {
             let mut hd = h;
-            for k in 0..6 {
-                hd[k][k] *= 1.0 + lambda;
+            for (k, row) in hd.iter_mut().enumerate() {
+                row[k] *= 1.0 + lambda;
             }
             let dx = solve_spd(&hd, &neg_g)?;
-            let xi = Vec6::from_column_slice(&dx);
+            let xi = B::twist(&dx);
             let cand = Se3::exp(&xi) * t;
             let c_new = pose_cost(cam, &cand, points, pixels, huber_px, cut);
             if c_new <= cost {
@@ -156,69 +204,24 @@ pub fn optimize_rotation(
     outlier_px: f64,
     iterations: u32,
 ) -> Option<Se3> {
-    let mut t = *t_c_w;
-    for cut in [f64::INFINITY, outlier_px.max(huber_px)] {
-        let mut cost = pose_cost(cam, &t, points, pixels, huber_px, cut);
-        for _ in 0..iterations {
-            let mut h = [[0.0f64; 3]; 3];
-            let mut g = [0.0f64; 3];
-            let mut used = 0usize;
-            for (p, uv) in points.iter().zip(pixels.iter()) {
-                let pc = t.transform(p);
-                let Some((q, jp)) = cam.project_with_jacobian(&pc) else {
-                    continue;
-                };
-                let r = uv - q;
-                let rn = r.norm();
-                if rn > cut {
-                    continue;
-                }
-                let w = huber_weight(rn, huber_px);
-                // d(pc)/d(w) = -hat(pc) for the left rotation exp(w) * T
-                for row in 0..2 {
-                    let (a, b, c) = (jp[(row, 0)], jp[(row, 1)], jp[(row, 2)]);
-                    let j = [
-                        -(b * -pc.z + c * pc.y),
-                        -(a * pc.z + c * -pc.x),
-                        -(a * -pc.y + b * pc.x),
-                    ];
-                    accumulate(&mut h, &mut g, &j, r[row], w);
-                }
-                used += 1;
-            }
-            if used < 3 {
-                return None;
-            }
-            symmetrize(&mut h);
-            let neg_g = g.map(|v| -v);
-            let mut accepted = None;
-            let mut lambda = 1e-4;
-            for _ in 0..6 {
-                let mut hd = h;
-                for k in 0..3 {
-                    hd[k][k] *= 1.0 + lambda;
-                }
-                let dw = solve_spd(&hd, &neg_g)?;
-                let xi = Vec6::new(0.0, 0.0, 0.0, dw[0], dw[1], dw[2]);
-                let cand = Se3::exp(&xi) * t;
-                let c_new = pose_cost(cam, &cand, points, pixels, huber_px, cut);
-                if c_new <= cost {
-                    accepted = Some((cand, c_new, xi));
-                    break;
-                }
-                lambda *= 10.0;
-            }
-            let Some((cand, c_new, xi)) = accepted else {
-                break;
-            };
-            t = cand;
-            cost = c_new;
-            if xi.norm_squared() < 1e-18 {
-                break;
-            }
-        }
-    }
-    t.is_finite().then_some(t)
+    let t = lm_pass::<3, RotationOnly>(
+        cam,
+        t_c_w,
+        points,
+        pixels,
+        huber_px,
+        f64::INFINITY,
+        iterations,
+    )?;
+    lm_pass::<3, RotationOnly>(
+        cam,
+        &t,
+        points,
+        pixels,
+        huber_px,
+        outlier_px.max(huber_px),
+        iterations,
+    )
 }
 
 /// Reprojection error (pixels) of world point `p` seen at `uv` from `t_c_w`.
@@ -320,6 +323,142 @@ mod tests {
         let good = reprojection_error(&cam, &est, &pts[1], &px[1]).unwrap();
         assert!(bad > 20.0 && good < 0.05, "{bad} {good}");
         assert!(optimize_pose(&cam, &init, &pts[..2], &px[..2], 1.5, 3.0, 5).is_none());
+    }
+
+    /// The dedicated 6-DoF loop the generic [`lm_pass`] replaced, kept
+    /// verbatim as the reference of the bit-identity test below.
+    fn reference_gauss_newton(
+        cam: &Camera,
+        t_c_w: &Se3,
+        points: &[Vec3],
+        pixels: &[Vec2],
+        huber_px: f64,
+        cut: f64,
+        iterations: u32,
+    ) -> Option<Se3> {
+        let mut t = *t_c_w;
+        let mut cost = pose_cost(cam, &t, points, pixels, huber_px, cut);
+        for _ in 0..iterations {
+            let mut h = [[0.0f64; 6]; 6];
+            let mut g = [0.0f64; 6];
+            let mut used = 0usize;
+            for (p, uv) in points.iter().zip(pixels.iter()) {
+                let pc = t.transform(p);
+                let Some((q, jp)) = cam.project_with_jacobian(&pc) else {
+                    continue;
+                };
+                let r = uv - q;
+                let rn = r.norm();
+                if rn > cut {
+                    continue;
+                }
+                let w = huber_weight(rn, huber_px);
+                for row in 0..2 {
+                    let (a, b, c) = (jp[(row, 0)], jp[(row, 1)], jp[(row, 2)]);
+                    let j = [
+                        -a,
+                        -b,
+                        -c,
+                        -(b * -pc.z + c * pc.y),
+                        -(a * pc.z + c * -pc.x),
+                        -(a * -pc.y + b * pc.x),
+                    ];
+                    accumulate(&mut h, &mut g, &j, r[row], w);
+                }
+                used += 1;
+            }
+            if used < 3 {
+                return None;
+            }
+            symmetrize(&mut h);
+            let neg_g = g.map(|v| -v);
+            let mut accepted = None;
+            let mut lambda = 1e-4;
+            for _ in 0..6 {
+                let mut hd = h;
+                for k in 0..6 {
+                    hd[k][k] *= 1.0 + lambda;
+                }
+                let dx = solve_spd(&hd, &neg_g)?;
+                let xi = Vec6::from_column_slice(&dx);
+                let cand = Se3::exp(&xi) * t;
+                let c_new = pose_cost(cam, &cand, points, pixels, huber_px, cut);
+                if c_new <= cost {
+                    accepted = Some((cand, c_new, xi));
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            let Some((cand, c_new, xi)) = accepted else {
+                break;
+            };
+            t = cand;
+            cost = c_new;
+            if xi.norm_squared() < 1e-18 {
+                break;
+            }
+        }
+        t.is_finite().then_some(t)
+    }
+
+    #[test]
+    fn generic_loop_is_bit_identical_to_the_six_dof_loop() {
+        let (cam, pts) = scene();
+        let truth = Se3::new(
+            So3::exp(&Vec3::new(0.03, -0.04, 0.02)),
+            Vec3::new(0.15, -0.08, 0.25),
+        );
+        let mut px: std::vec::Vec<Vec2> = pts
+            .iter()
+            .map(|p| cam.project(&truth.transform(p)).unwrap())
+            .collect();
+        // sub-pixel noise, a few gross outliers, then starts near and far
+        for (k, q) in px.iter_mut().enumerate() {
+            let s = (k as f64 * 0.7).sin();
+            *q += Vec2::new(0.4 * s, -0.3 * (k as f64 * 1.3).cos());
+            if k % 11 == 0 {
+                *q += Vec2::new(18.0, -22.0 * s);
+            }
+        }
+        let starts = [
+            Se3::identity(),
+            Se3::new(So3::exp(&Vec3::new(0.0, 0.1, 0.0)), Vec3::new(0.3, 0.0, 0.0)),
+            truth,
+        ];
+        let bits = |t: Option<Se3>| t.map(|t| t.to_array7().map(f64::to_bits));
+        let mut solved = 0;
+        for start in starts.iter() {
+            for (cut, iters) in [(f64::INFINITY, 10), (5.0, 10), (3.0, 2), (1.0, 30)] {
+                let a = lm_pass::<6, FullPose>(&cam, start, &pts, &px, 1.5, cut, iters);
+                let b = reference_gauss_newton(&cam, start, &pts, &px, 1.5, cut, iters);
+                solved += a.is_some() as usize;
+                assert_eq!(bits(a), bits(b));
+            }
+        }
+        // not vacuous: at least every start with the wide cuts converges
+        assert!(solved >= 6, "{solved}");
+        // degenerate input: both give up
+        assert!(lm_pass::<6, FullPose>(&cam, &truth, &pts[..2], &px[..2], 1.5, 5.0, 5).is_none());
+        assert!(reference_gauss_newton(&cam, &truth, &pts[..2], &px[..2], 1.5, 5.0, 5).is_none());
+    }
+
+    #[test]
+    fn rotation_only_recovers_a_rotation_about_the_centre() {
+        let (cam, pts) = scene();
+        let centre = Se3::new(So3::identity(), Vec3::new(0.1, 0.0, -0.2));
+        let turn = Se3::new(So3::exp(&Vec3::new(0.02, 0.06, -0.01)), Vec3::zeros());
+        let truth = turn * centre;
+        let px: std::vec::Vec<Vec2> = pts
+            .iter()
+            .map(|p| cam.project(&truth.transform(p)).unwrap())
+            .collect();
+        let est = optimize_rotation(&cam, &centre, &pts, &px, 1.5, 3.0, 20).unwrap();
+        let err = (est.inverse() * truth).log();
+        assert!(err.norm() < 1e-6, "{err:?}");
+        // the camera centre stays where the start put it
+        let c_est = est.inverse().translation;
+        let c0 = centre.inverse().translation;
+        assert!((c_est - c0).norm() < 1e-9);
     }
 
     #[test]
