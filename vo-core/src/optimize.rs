@@ -422,7 +422,10 @@ mod tests {
         }
         let starts = [
             Se3::identity(),
-            Se3::new(So3::exp(&Vec3::new(0.0, 0.1, 0.0)), Vec3::new(0.3, 0.0, 0.0)),
+            Se3::new(
+                So3::exp(&Vec3::new(0.0, 0.1, 0.0)),
+                Vec3::new(0.3, 0.0, 0.0),
+            ),
             truth,
         ];
         let bits = |t: Option<Se3>| t.map(|t| t.to_array7().map(f64::to_bits));
