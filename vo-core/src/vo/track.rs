@@ -62,6 +62,8 @@ impl<const K: usize> State<K> {
         // landmarks before the frame, and why the lost ones were lost: the
         // failure cause when too few remain
         let (mut map_landmarks, mut left_image, mut klt_lost) = (0usize, 0usize, 0usize);
+        #[cfg(feature = "trace")]
+        let (mut seed_left, mut seed_klt) = (0usize, 0usize);
         self.features.retain_mut(|f| {
             let p3 = match f.kind {
                 Kind::Landmark => f.point,
@@ -73,6 +75,10 @@ impl<const K: usize> State<K> {
             let pred_px = cam.project(&t_c_w_pred.transform(&p3)).unwrap_or(f.px);
             if !cam.is_in_image(&pred_px, -20.0) {
                 left_image += landmark as usize;
+                #[cfg(feature = "trace")]
+                {
+                    seed_left += !landmark as usize;
+                }
                 return false;
             }
             f.px_prev = f.px;
@@ -84,6 +90,10 @@ impl<const K: usize> State<K> {
                 }
                 None => {
                     klt_lost += landmark as usize;
+                    #[cfg(feature = "trace")]
+                    {
+                        seed_klt += !landmark as usize;
+                    }
                     false
                 }
             }
@@ -93,6 +103,15 @@ impl<const K: usize> State<K> {
         } else {
             0.0
         };
+        crate::trace!(
+            "frame {} lm: map {} left {} klt {}; seeds left {} klt {}",
+            self.frame,
+            map_landmarks,
+            left_image,
+            klt_lost,
+            seed_left,
+            seed_klt
+        );
         crate::trace!(
             "frame {} klt kept {} landmarks {} residual {:.2}",
             self.frame,
@@ -170,6 +189,24 @@ impl<const K: usize> State<K> {
             }
         }
         crate::trace!("  re-tracked {} outliers", retracked);
+        #[cfg(feature = "trace")]
+        {
+            let mut e: std::vec::Vec<f64> = self
+                .features
+                .iter()
+                .filter(|f| f.kind == Kind::Landmark)
+                .map(|f| reprojection_error(&cam, &t_c_w, &f.point, &f.px).unwrap_or(99.0))
+                .collect();
+            e.sort_by(|a, b| a.total_cmp(b));
+            let m = e.len();
+            crate::trace!(
+                "  final errors n {} median {:.2} p90 {:.2} outliers {}",
+                m,
+                e.get(m / 2).copied().unwrap_or(0.0),
+                e.get(9 * m / 10).copied().unwrap_or(0.0),
+                e.iter().filter(|v| **v > outlier).count()
+            );
+        }
         self.features.retain(|f| {
             f.kind != Kind::Landmark
                 || reprojection_error(&cam, &t_c_w, &f.point, &f.px).is_some_and(|e| e <= outlier)
@@ -207,6 +244,8 @@ impl<const K: usize> State<K> {
         let rel = self.cfg.seed_max_rel_sigma;
         let epi = self.cfg.seed_epipolar_px;
         let (mut promoted, mut dropped) = (0u16, 0u16);
+        #[cfg(feature = "trace")]
+        let mut epi_dropped = 0usize;
         self.features.retain_mut(|f| {
             if f.kind != Kind::Seed {
                 return true;
@@ -218,6 +257,10 @@ impl<const K: usize> State<K> {
             // texture point: its depth would be garbage
             if epipolar_distance(&cam, &t_c_w, &f.seed, &f.px).is_none_or(|d| d > epi) {
                 dropped += 1;
+                #[cfg(feature = "trace")]
+                {
+                    epi_dropped += 1;
+                }
                 return false;
             }
             if f.seed.update(&pose, &b, px_angle) == SeedUpdate::Outlier
@@ -235,6 +278,12 @@ impl<const K: usize> State<K> {
         });
         self.report.promoted = promoted;
         self.report.seeds_dropped = dropped;
+        crate::trace!(
+            "  seeds promoted {} dropped {} (epipolar {})",
+            promoted,
+            dropped,
+            epi_dropped
+        );
         let landmarks = self
             .features
             .iter()
