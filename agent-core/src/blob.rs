@@ -168,18 +168,13 @@ impl<'a> Reader<'a> {
         Ok(())
     }
 
-    /// Reads one i8 tensor of exactly `dst.len()` elements.
-    pub(crate) fn i8s(&mut self, dst: &mut [i8]) -> Result<(), Error> {
-        self.len_prefix(dst.len())?;
-        let (data, rest) = self
-            .rest
-            .split_at_checked(dst.len())
-            .ok_or(Error::Malformed)?;
-        for (d, &b) in dst.iter_mut().zip(data) {
-            *d = i8::from_le_bytes([b]);
-        }
+    /// Borrows one i8 tensor of exactly `n` elements as its bytes (read in
+    /// place, no copy).
+    pub(crate) fn bytes(&mut self, n: usize) -> Result<&'a [u8], Error> {
+        self.len_prefix(n)?;
+        let (data, rest) = self.rest.split_at_checked(n).ok_or(Error::Malformed)?;
         self.rest = rest;
-        Ok(())
+        Ok(data)
     }
 
     /// Fails unless every byte was consumed.

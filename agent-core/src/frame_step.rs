@@ -1,17 +1,19 @@
 //! One frame through the VO with the agent steering: track the frame, let
 //! the policy decide at an agent step, finish the frame.
 //!
-//! The host runner (`host_train::runner::run_vo`) and the RL environment
-//! (`host_train::rl::env::vo_env::VoEnv`) drive the VO through
-//! [`FrameStep`] (the firmware loop, `firmware_sim::firmware::Firmware`,
-//! follows the same order with its finer tick breakdown), so they agree on when the policy is asked (only while
+//! The host runner (`host_train::runner::run_vo`), the RL environment
+//! (`host_train::rl::env::vo_env::VoEnv`) and the firmware loop
+//! (`firmware_sim::firmware::Firmware`) drive the VO through [`FrameStep`],
+//! so they agree on when the policy is asked (only while
 //! [`Vo::awaiting_decision`]: the VO tracks now and tracked at the previous
 //! frame), on what it sees (the tracked frame's report, before any keyframe
 //! insertion) and on how the frame's time splits between the VO and the
 //! policy. The runner runs both halves in one call
 //! ([`FrameStep::step`]); the RL environment returns the observation to
 //! its trainer between them ([`FrameStep::track`], then
-//! [`FrameStep::finish`] with the trainer's action).
+//! [`FrameStep::finish`] with the trainer's action), and so does the
+//! firmware loop, which also times the forward pass alone
+//! ([`FrameStep::ticks`]).
 
 use vo_core::report::FrameReport;
 use vo_core::{Decisions, Error, ImageView, Se3, Vo};
@@ -46,6 +48,11 @@ pub struct FrameTicks {
     /// Ticks between tracking and finishing: the policy's decision (0 when
     /// the heuristic decided).
     pub policy: u64,
+    /// Ticks in [`Vo::track`] alone (part of `vo`).
+    pub track: u64,
+    /// Ticks in [`Vo::decide`] alone, with any keyframe insertion (part of
+    /// `vo`).
+    pub finish: u64,
 }
 
 /// The frame-step driver: a clock and the timing of the frame in progress.
@@ -64,6 +71,12 @@ impl<C: Clock> FrameStep<C> {
             tracked_at: 0,
             track_ticks: 0,
         }
+    }
+
+    /// The clock's reading now (to time a part of the policy's decision
+    /// between [`FrameStep::track`] and [`FrameStep::finish`]).
+    pub fn ticks(&mut self) -> u64 {
+        self.clock.ticks()
     }
 
     /// First half: track `image` (with the ground truth when the VO's
@@ -101,9 +114,12 @@ impl<C: Clock> FrameStep<C> {
         let policy = t2.saturating_sub(self.tracked_at);
         let report = vo.decide(decisions)?;
         let t3 = self.clock.ticks();
+        let finish = t3.saturating_sub(t2);
         let ticks = FrameTicks {
-            vo: self.track_ticks.saturating_add(t3.saturating_sub(t2)),
+            vo: self.track_ticks.saturating_add(finish),
             policy,
+            track: self.track_ticks,
+            finish,
         };
         Ok((report, ticks))
     }

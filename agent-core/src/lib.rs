@@ -79,7 +79,9 @@
 //!   [`FoldedF32::fold_from`]): the fast f32 path.
 //! * [`ModelInt8::logits`] (decoded from an int8 blob, built on the host by
 //!   [`calibrate`] + [`quantize_int8`] + [`encode_int8`]): the device path,
-//!   95 KiB of weights instead of 361 KiB.
+//!   95 KiB of weights instead of 361 KiB; [`ModelInt8View::logits`]
+//!   ([`view_int8`]) is the same pass with the weights read in place from
+//!   the blob (flash on a firmware), only 6 KiB of f32 constants in RAM.
 //!
 //! Both fast paths implement [`Policy`], whose provided `decide` (argmax per
 //! head, then [`Action::decisions`]) is the one way logits become
@@ -112,7 +114,8 @@ pub use error::Error;
 pub use folded::{FoldedF32, Scratch};
 pub use frame_step::{Clock, FrameStep, FrameTicks, NoClock};
 pub use int8::{
-    calibrate, decode_int8, encode_int8, quantize_int8, Calibration, Hessians, ModelInt8,
+    calibrate, decode_int8, encode_int8, quantize_int8, view_int8, Calibration, Hessians,
+    Int8Params, ModelInt8, ModelInt8View,
 };
 pub use model::{ActorParamsF32, Header, ModelF32, Provenance, Quantisation};
 pub use network::{LoadedModel, Policy};

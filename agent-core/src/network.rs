@@ -4,7 +4,8 @@
 //! observation and the grid table its grid head indexes; its provided
 //! [`Policy::decide`] (argmax per head, [`Action::decisions`]) is the only
 //! greedy decision path, shared by the host runner, the RL tooling and the
-//! firmware loop. [`FoldedF32`] and [`ModelInt8`] implement it, and so does
+//! firmware loop. [`FoldedF32`], [`ModelInt8`] and [`ModelInt8View`] (the
+//! int8 weights read in place from the blob) implement it, and so does
 //! [`LoadedModel`], a decoded blob of either kind as its header says.
 //!
 //! `LoadedModel` is generic over where the network lives (`Box` on a host,
@@ -16,7 +17,7 @@ use vo_core::Decisions;
 
 use crate::dims::{N_GRID, N_LOGITS};
 use crate::folded::{FoldedF32, Scratch};
-use crate::int8::ModelInt8;
+use crate::int8::{ModelInt8, ModelInt8View};
 use crate::model::{ModelF32, Quantisation};
 use crate::observation::Observation;
 use crate::policy::{Action, Rng};
@@ -84,7 +85,20 @@ impl Policy for ModelInt8 {
         ModelInt8::logits(self, obs, scratch)
     }
     fn grid_table(&self) -> &[u16; N_GRID] {
-        &self.header.grid_cell_px
+        &self.header().grid_cell_px
+    }
+}
+
+impl Policy for ModelInt8View<'_> {
+    fn logits<const K: usize>(
+        &self,
+        obs: &Observation<K>,
+        scratch: &mut Scratch<K>,
+    ) -> [f32; N_LOGITS] {
+        ModelInt8View::logits(self, obs, scratch)
+    }
+    fn grid_table(&self) -> &[u16; N_GRID] {
+        &self.header().grid_cell_px
     }
 }
 

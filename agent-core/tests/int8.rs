@@ -133,7 +133,7 @@ fn int8_blob_errors() {
         let mut b = blob.clone();
         b[n / 2] ^= 1;
         assert_eq!(decode_int8(&b, &mut m).err(), Some(Error::CrcMismatch));
-        let mut h = s.int8.header;
+        let mut h = s.int8.params.header;
         h.dims.d_model = 32;
         assert_eq!(
             decode_int8(&with_header(&blob, &h), &mut m).err(),
@@ -180,5 +180,71 @@ fn int8_zero_keypoints() {
         let b = s.int8.logits(&obs, &mut scratch);
         assert_eq!(Action::argmax(&a), Action::argmax(&b));
         assert!(b.iter().all(|v| v.is_finite()));
+    });
+}
+
+/// The view over the blob bytes (weights read in place) gives the decoded
+/// model's logits bit for bit, and refuses every damaged blob with the
+/// decoder's error.
+#[test]
+fn int8_view_equals_decoded_model() {
+    big_stack(|| {
+        let s = setup(47);
+        let mut buf = vec![0u8; INT8_BLOB_MAX_LEN];
+        let n = encode_int8(&s.int8, &mut buf).expect("encode");
+        let blob = buf[..n].to_vec();
+        let mut decoded = Box::new(ModelInt8::zeroed());
+        decode_int8(&blob, &mut decoded).expect("decode");
+        let mut params = Box::new(Int8Params::zeroed());
+        let view = view_int8(&blob, &mut params).expect("view");
+        assert_eq!(*view.params(), decoded.params);
+        let mut scratch = Box::new(Scratch::<180>::new());
+        let mut rng = Pcg32::with_stream(47, 300);
+        for i in 0..2000 {
+            let obs: Observation = if i % 10 == 0 {
+                agent_core::synthetic::tracking_observation(&mut rng, 0)
+            } else {
+                random_observation(&mut rng)
+            };
+            let a = decoded.logits(&obs, &mut scratch);
+            let b = view.logits(&obs, &mut scratch);
+            assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "observation {i}");
+            assert_eq!(
+                decoded.decide(&obs, &mut scratch),
+                view.decide(&obs, &mut scratch)
+            );
+        }
+        assert_eq!(Policy::grid_table(&*decoded), Policy::grid_table(&view));
+        // damaged blobs: flipped bytes (headers, each tensor), cuts, extras
+        let mut m = Box::new(ModelInt8::zeroed());
+        let mut cases: Vec<Vec<u8>> = Vec::new();
+        for at in (0..n).step_by(61).chain(n - 40..n) {
+            let mut b = blob.clone();
+            b[at] ^= 0x5A;
+            cases.push(b);
+        }
+        for cut in (0..n).step_by(997).chain(n - 8..n) {
+            cases.push(blob[..cut].to_vec());
+        }
+        let mut longer = blob.clone();
+        longer.push(0);
+        cases.push(longer);
+        let mut p = payload(&blob);
+        let at = p.len() - 4 * 7 - 1 - 4 * 7;
+        p[at..at + 4].copy_from_slice(&(-1.0f32).to_le_bytes());
+        cases.push(wrap(&p));
+        let mut p = payload(&blob);
+        p[at..at + 4].copy_from_slice(&f32::INFINITY.to_le_bytes());
+        cases.push(wrap(&p));
+        let mut p = payload(&blob);
+        p.pop();
+        cases.push(wrap(&p));
+        for (i, b) in cases.iter().enumerate() {
+            let want = decode_int8(b, &mut m).err();
+            let mut params = Box::new(Int8Params::zeroed());
+            let got = view_int8(b, &mut params).err();
+            assert!(want.is_some(), "case {i} decodes");
+            assert_eq!(got, want, "case {i}");
+        }
     });
 }

@@ -20,9 +20,12 @@
 //! `host_train::agent_policy::AgentPolicy`, so the loop and `rlvo run
 //! --policy BLOB` decide bit for bit alike.
 
+use core::mem::MaybeUninit;
+
 use agent_core::{
-    Action, FoldedF32, ModelF32, ModelInt8, Observation, Policy, Quantisation, Scratch,
+    Action, FoldedF32, FrameStep, ModelF32, ModelInt8, Observation, Policy, Quantisation, Scratch,
 };
+use vo_core::report::FrameReport;
 use vo_core::{Camera, Config, Decisions, ImageView, Stage, Vo};
 
 use crate::error::Error;
@@ -167,62 +170,64 @@ impl Totals {
     }
 }
 
-/// The onboard state: the VO (with borrowed pyramid storage), the policy
-/// and the observation buffer.
-pub struct Firmware<'a, P: Policy> {
-    vo: Vo<&'a mut [u8]>,
-    policy: &'a P,
-    obs: Observation,
-    scratch: Scratch,
+/// Bytes of the VO's state without its pyramid storage (the `Vo` the loop
+/// drives; a `static` on the firmware).
+pub const VO_STATE_BYTES: usize = core::mem::size_of::<Vo<&'static mut [u8]>>();
+
+/// Bytes of the policy's working memory (observation and forward-pass
+/// scratch): on the stack during a decision only, never while the VO
+/// tracks, so it adds nothing to the loop's peak stack as long as the
+/// forward pass is not the deepest part of the frame.
+pub const POLICY_STACK_BYTES: usize =
+    core::mem::size_of::<Observation>() + core::mem::size_of::<Scratch>();
+
+/// Check `camera` against the frame size the firmware is built for (at
+/// most [`MAX_WIDTH`] x [`MAX_HEIGHT`]).
+pub fn check_camera(camera: &Camera) -> Result<(), Error> {
+    let pixels = camera.width.saturating_mul(camera.height);
+    if camera.width as usize > MAX_WIDTH
+        || camera.height as usize > MAX_HEIGHT
+        || pixels as usize > MAX_FRAME_PIXELS
+    {
+        return Err(Error::FrameSize {
+            frame: 0,
+            expected: MAX_FRAME_PIXELS as u32,
+            found: pixels,
+        });
+    }
+    Ok(())
 }
 
-impl<'a, P: Policy> Firmware<'a, P> {
-    /// Set up for `camera` (at most [`MAX_WIDTH`] x [`MAX_HEIGHT`]) with the
-    /// VO `config`; `storage` needs `vo_core::storage_bytes` of the camera.
-    pub fn new(
-        camera: Camera,
-        config: Config,
-        storage: &'a mut [u8],
-        policy: &'a P,
-    ) -> Result<Self, Error> {
-        let pixels = camera.width.saturating_mul(camera.height);
-        if camera.width as usize > MAX_WIDTH
-            || camera.height as usize > MAX_HEIGHT
-            || pixels as usize > MAX_FRAME_PIXELS
-        {
-            return Err(Error::FrameSize {
-                frame: 0,
-                expected: MAX_FRAME_PIXELS as u32,
-                found: pixels,
-            });
-        }
-        Ok(Self {
-            vo: Vo::new(camera, config, storage)?,
-            policy,
-            obs: Observation::default(),
-            scratch: Scratch::new(),
-        })
-    }
+/// The loop's VO for `camera` with the VO `config`, built in `slot` (a
+/// `static` on the firmware, so the state never sits in a stack frame);
+/// `storage` needs `vo_core::storage_bytes` of the camera.
+pub fn init_vo<'v, 's>(
+    slot: &'v mut MaybeUninit<Vo<&'s mut [u8]>>,
+    camera: Camera,
+    config: Config,
+    storage: &'s mut [u8],
+) -> Result<&'v mut Vo<&'s mut [u8]>, Error> {
+    check_camera(&camera)?;
+    Ok(Vo::init_in(slot, camera, config, storage)?)
+}
 
-    /// [`Firmware::new`] written straight into `slot` (a `static` on the
-    /// firmware), so the state never sits in a caller's stack frame.
-    pub fn init_in<'s>(
-        slot: &'s mut core::mem::MaybeUninit<Self>,
-        camera: Camera,
-        config: Config,
-        storage: &'a mut [u8],
-        policy: &'a P,
-    ) -> Result<&'s mut Self, Error> {
-        Ok(slot.write(Self::new(camera, config, storage, policy)?))
-    }
+/// The onboard loop: the VO (with borrowed pyramid storage) and the policy,
+/// driven frame by frame through [`FrameStep`].
+pub struct Firmware<'a, 's, P: Policy> {
+    vo: &'a mut Vo<&'s mut [u8]>,
+    policy: &'a P,
+}
 
-    /// Bytes of this state (the VO without its storage, the observation,
-    /// the policy's working memory).
-    pub const STATE_BYTES: usize = core::mem::size_of::<Self>();
+impl<'a, 's, P: Policy> Firmware<'a, 's, P> {
+    /// The loop over `vo` (from [`init_vo`], or any VO of a camera that
+    /// passes [`check_camera`]) steered by `policy`.
+    pub fn new(vo: &'a mut Vo<&'s mut [u8]>, policy: &'a P) -> Self {
+        Self { vo, policy }
+    }
 
     /// The VO.
-    pub fn vo(&self) -> &Vo<&'a mut [u8]> {
-        &self.vo
+    pub fn vo(&self) -> &Vo<&'s mut [u8]> {
+        self.vo
     }
 
     /// Process one frame.
@@ -233,35 +238,16 @@ impl<'a, P: Policy> Firmware<'a, P> {
     ) -> Result<FrameResult, Error> {
         // Track the frame, let the agent decide on it (an agent step: the
         // VO tracks now and did at the previous frame), finish the frame.
-        let t0 = clock.ticks();
         let cam = self.vo.camera();
         let image = ImageView::new(frame.pixels, cam.width as usize, cam.height as usize)?;
         let gt = frame.gt_se3();
-        self.vo.track(image, frame.timestamp, gt.as_ref())?;
-        let t1 = clock.ticks();
-        let mut action = None;
-        let mut decisions = Decisions::HEURISTIC;
-        let mut forward_ticks = 0;
-        if self.vo.awaiting_decision() {
-            let report = self.vo.report();
-            self.obs.stats = report.map_stats;
-            self.obs.keypoints.clear();
-            // same capacity (180) on both sides; a larger report would be cut
-            for kp in report.keypoints.iter() {
-                if self.obs.keypoints.push(*kp).is_err() {
-                    break;
-                }
-            }
-            let f0 = clock.ticks();
-            let logits = self.policy.logits(&self.obs, &mut self.scratch);
-            forward_ticks = clock.ticks().saturating_sub(f0);
-            let a = Action::argmax(&logits);
-            decisions = a.decisions(self.policy.grid_table());
-            action = Some((a.keyframe as u8, a.grid as u8));
-        }
-        let t2 = clock.ticks();
-        let report = self.vo.decide(decisions)?;
-        let t3 = clock.ticks();
+        let mut steps = FrameStep::new(clock);
+        let (decisions, action, forward_ticks) =
+            match steps.track(self.vo, image, frame.timestamp, gt.as_ref())? {
+                Some(report) => decide_by_policy(self.policy, report, &mut steps),
+                None => (Decisions::HEURISTIC, None, 0),
+            };
+        let (report, ticks) = steps.finish(self.vo, decisions)?;
         Ok(FrameResult {
             telemetry: Telemetry {
                 frame: frame.index,
@@ -273,11 +259,11 @@ impl<'a, P: Policy> Firmware<'a, P> {
                 action,
                 tracked: report.tracked,
             },
-            vo_ticks: t1.saturating_sub(t0).saturating_add(t3.saturating_sub(t2)),
-            agent_ticks: t2.saturating_sub(t1),
-            track_ticks: t1.saturating_sub(t0),
+            vo_ticks: ticks.vo,
+            agent_ticks: ticks.policy,
+            track_ticks: ticks.track,
             forward_ticks,
-            finish_ticks: t3.saturating_sub(t2),
+            finish_ticks: ticks.finish,
         })
     }
 
@@ -304,28 +290,78 @@ impl<'a, P: Policy> Firmware<'a, P> {
     }
 }
 
-/// Write the per-frame report line (host and firmware print the same).
-pub fn write_frame_line<W: core::fmt::Write>(
-    w: &mut W,
-    r: &FrameResult,
-    ticks_per_us: u64,
-) -> core::fmt::Result {
-    let t = &r.telemetry;
-    let us = |ticks: u64| ticks / ticks_per_us.max(1);
+/// The policy's decisions on a tracked frame's report, the action taken
+/// (head indices) and the ticks of the forward pass alone. Not inlined: the
+/// observation and the scratch live in this frame only, so they are off
+/// the stack while the VO tracks (the deepest part of a frame).
+#[inline(never)]
+fn decide_by_policy<P: Policy, C: Clock>(
+    policy: &P,
+    report: &FrameReport,
+    steps: &mut FrameStep<C>,
+) -> (Decisions, Option<(u8, u8)>, u64) {
+    let mut obs: Observation = Observation {
+        stats: report.map_stats,
+        ..Observation::default()
+    };
+    // same capacity on both sides; a larger report would be cut
+    for kp in report.keypoints.iter() {
+        if obs.keypoints.push(*kp).is_err() {
+            break;
+        }
+    }
+    // a constant: zeroed in place (`Scratch::new()` as a call builds its
+    // arrays in temporaries first, 14 KB more stack)
+    let mut scratch: Scratch = const { Scratch::new() };
+    let f0 = steps.ticks();
+    let (a, decisions) = act(policy, &obs, &mut scratch);
+    let forward = steps.ticks().saturating_sub(f0);
+    (decisions, Some((a.keyframe as u8, a.grid as u8)), forward)
+}
+
+/// The forward pass and argmax, in a frame of its own (its locals are not
+/// added to the caller's, which holds the observation and the scratch).
+#[inline(never)]
+fn act<P: Policy>(policy: &P, obs: &Observation, scratch: &mut Scratch) -> (Action, Decisions) {
+    policy.act(obs, scratch)
+}
+
+/// The start of both per-frame report lines: what the frame gave (frame,
+/// time, stage, keyframe, grid, tracked count, who decided).
+fn write_frame_fields<W: core::fmt::Write>(w: &mut W, t: &Telemetry) -> core::fmt::Result {
     write!(
         w,
         "frame {:4} t={:.3} stage={:?} kf={} grid={} tracked={} ",
         t.frame, t.timestamp, t.stage, t.keyframe as u8, t.grid_cell_px, t.tracked
     )?;
     match t.action {
-        Some((k, g)) => write!(w, "decision=agent({k},{g})")?,
-        None => write!(w, "decision=heuristic")?,
+        Some((k, g)) => write!(w, "decision=agent({k},{g})"),
+        None => write!(w, "decision=heuristic"),
     }
+}
+
+/// Write the per-frame report line (host and firmware print the same).
+pub fn write_frame_line<W: core::fmt::Write>(
+    w: &mut W,
+    r: &FrameResult,
+    ticks_per_us: u64,
+) -> core::fmt::Result {
+    let us = |ticks: u64| ticks / ticks_per_us.max(1);
+    write_frame_fields(w, &r.telemetry)?;
     write!(
         w,
         " vo_us={} agent_us={}",
         us(r.vo_ticks),
         us(r.agent_ticks)
+    )
+}
+
+/// The start of both totals lines: the frame counts.
+fn write_totals_counts<W: core::fmt::Write>(w: &mut W, t: &Totals) -> core::fmt::Result {
+    write!(
+        w,
+        "totals: frames={} tracking={} agent_steps={} keyframes={} lost={}",
+        t.frames, t.tracking, t.agent_steps, t.keyframes, t.lost
     )
 }
 
@@ -338,15 +374,10 @@ pub fn write_totals_line<W: core::fmt::Write>(
     let us = |ticks: u64| ticks / ticks_per_us.max(1);
     let n = u64::from(t.frames.max(1));
     let agent_n = u64::from(t.agent_steps.max(1));
+    write_totals_counts(w, t)?;
     write!(
         w,
-        "totals: frames={} tracking={} agent_steps={} keyframes={} lost={} \
-         vo_us_mean={} vo_us_max={} agent_us_mean={} agent_us_max={}",
-        t.frames,
-        t.tracking,
-        t.agent_steps,
-        t.keyframes,
-        t.lost,
+        " vo_us_mean={} vo_us_max={} agent_us_mean={} agent_us_max={}",
         us(t.vo_ticks) / n,
         us(t.vo_ticks_max),
         us(t.agent_ticks) / agent_n,
@@ -363,17 +394,8 @@ pub fn write_frame_line_insn<W: core::fmt::Write>(
     r: &FrameResult,
     insn_per_tick: u64,
 ) -> core::fmt::Result {
-    let t = &r.telemetry;
     let n = |ticks: u64| ticks.saturating_mul(insn_per_tick);
-    write!(
-        w,
-        "frame {:4} t={:.3} stage={:?} kf={} grid={} tracked={} ",
-        t.frame, t.timestamp, t.stage, t.keyframe as u8, t.grid_cell_px, t.tracked
-    )?;
-    match t.action {
-        Some((k, g)) => write!(w, "decision=agent({k},{g})")?,
-        None => write!(w, "decision=heuristic")?,
-    }
+    write_frame_fields(w, &r.telemetry)?;
     write!(
         w,
         " insn={} track_insn={} decide_insn={} forward_insn={} finish_insn={}",
@@ -395,16 +417,11 @@ pub fn write_totals_line_insn<W: core::fmt::Write>(
     let n = |ticks: u64| ticks.saturating_mul(insn_per_tick);
     let frames = u64::from(t.frames.max(1));
     let decisions = u64::from(t.agent_steps.max(1));
+    write_totals_counts(w, t)?;
     write!(
         w,
-        "totals: frames={} tracking={} agent_steps={} keyframes={} lost={} \
-         insn_mean={} insn_max={} track_insn_mean={} finish_insn_mean={} \
+        " insn_mean={} insn_max={} track_insn_mean={} finish_insn_mean={} \
          decide_insn_mean={} decide_insn_max={} forward_insn_mean={} forward_insn_max={}",
-        t.frames,
-        t.tracking,
-        t.agent_steps,
-        t.keyframes,
-        t.lost,
         n(t.vo_ticks.saturating_add(t.agent_ticks)) / frames,
         n(t.frame_ticks_max),
         n(t.track_ticks) / frames,

@@ -5,13 +5,16 @@
 //! allocates nothing (proved by `tests/no_heap.rs` with a counting global
 //! allocator).
 
+use std::mem::MaybeUninit;
 use std::time::Instant;
 
 use agent_core::{FoldedF32, LoadedModel, ModelF32, ModelInt8};
 use vo_core::{Camera, Config, Se3, So3, Vec3};
 
 use crate::error::Error;
-use crate::firmware::{Clock, Firmware, FrameResult, Totals, FRAME_BUF_BYTES, STORAGE_BYTES};
+use crate::firmware::{
+    init_vo, Clock, Firmware, FrameResult, Totals, FRAME_BUF_BYTES, STORAGE_BYTES, VO_STATE_BYTES,
+};
 use crate::replay::{ReplayHeader, ReplayReader, ReplayWriter, SliceSource};
 
 /// Nanoseconds since the clock was made.
@@ -33,7 +36,8 @@ impl Clock for HostClock {
 /// Static memory of the loop, in bytes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Memory {
-    /// VO state, policy reference and observation ([`Firmware`]).
+    /// VO state without its pyramid storage
+    /// ([`crate::firmware::VO_STATE_BYTES`]).
     pub state: usize,
     /// VO pyramid storage.
     pub storage: usize,
@@ -132,10 +136,12 @@ impl<'r> HostFirmware<'r> {
         let camera = reader.camera()?;
         let mut clock = HostClock::default();
         let push = |r: &FrameResult| frames.push(*r);
-        let totals = Firmware::new(camera, *config, storage, &*model)?
-            .run(reader, frame_buf, &mut clock, telemetry, push)?;
+        let mut vo_slot = MaybeUninit::uninit();
+        let vo = init_vo(&mut vo_slot, camera, *config, storage)?;
+        let totals =
+            Firmware::new(vo, &*model).run(reader, frame_buf, &mut clock, telemetry, push)?;
         let memory = Memory {
-            state: Firmware::<BoxedModel>::STATE_BYTES,
+            state: VO_STATE_BYTES,
             storage: self.storage.len(),
             model: self.model.bytes(),
             frame_buf: self.frame_buf.len(),

@@ -35,50 +35,55 @@ use cortex_m as _;
 use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hprintln};
 use firmware_sim::firmware::{
-    write_frame_line_insn, write_totals_line_insn, Firmware, FRAME_BUF_BYTES, STORAGE_BYTES,
+    init_vo, write_frame_line_insn, write_totals_line_insn, Firmware, FRAME_BUF_BYTES,
+    POLICY_STACK_BYTES, STORAGE_BYTES, VO_STATE_BYTES,
 };
 use firmware_sim::replay::ReplayReader;
 use firmware_sim::telemetry::TelemetrySink;
 use firmware_sim::Error;
-use vo_core::Config;
+use vo_core::{Config, Vo};
 
 use semihosting::HostFile;
 
 #[cfg(not(feature = "f32"))]
 mod model {
-    //! The int8 policy: decoded straight from the blob.
+    //! The int8 policy: its weights read in place from the blob in flash,
+    //! only the f32 constants decoded into RAM.
     use agent_core::int8::INT8_BLOB_MAX_LEN;
-    use agent_core::ModelInt8;
+    use agent_core::{Int8Params, ModelInt8View};
     use core::mem::MaybeUninit;
     use core::ptr::addr_of_mut;
     use firmware_sim::Error;
 
     /// The network the loop runs.
-    pub type Model = ModelInt8;
+    pub type Model = ModelInt8View<'static>;
     /// Largest blob this image accepts.
     pub const BLOB_MAX_LEN: usize = INT8_BLOB_MAX_LEN;
     /// "int8" or "f32".
     pub const KIND: &str = "int8";
     /// The blob kind this image runs.
     pub const QUANT: agent_core::Quantisation = agent_core::Quantisation::Int8;
-    /// Bytes of the static model memory.
-    pub const BYTES: usize = core::mem::size_of::<ModelInt8>();
+    /// Bytes of the static model memory (the f32 constants; the weights
+    /// stay in flash).
+    pub const BYTES: usize = core::mem::size_of::<Int8Params>();
 
     /// In D2 SRAM (NOLOAD: zeroed by `crate::zero_sram12` at start-up).
     #[link_section = ".sram12.model"]
-    static mut MODEL: MaybeUninit<ModelInt8> = MaybeUninit::uninit();
+    static mut PARAMS: MaybeUninit<Int8Params> = MaybeUninit::uninit();
 
-    /// Decode `blob` into the static model, in place.
+    /// Check `blob` (in flash), decode its f32 constants into the static
+    /// memory, and return the network over the blob's weight bytes.
     #[inline(never)]
-    pub fn load(blob: &[u8]) -> Result<&'static ModelInt8, Error> {
+    pub fn load(blob: &'static [u8]) -> Result<&'static Model, Error> {
         // SAFETY: called once at start-up (single-threaded), the only borrow
-        // of MODEL, after `zero_sram12` cleared its bytes. All-zero bytes
-        // are a valid ModelInt8: it holds only integers, floats, arrays of
+        // of PARAMS, after `zero_sram12` cleared its bytes. All-zero bytes
+        // are a valid Int8Params: it holds only integers, floats, arrays of
         // them and the field-less enum `Quantisation`, whose first variant
         // has discriminant 0.
-        let model = unsafe { (*addr_of_mut!(MODEL)).assume_init_mut() };
-        firmware_sim::firmware::load_blob_int8(blob, model)?;
-        Ok(model)
+        let params = unsafe { (*addr_of_mut!(PARAMS)).assume_init_mut() };
+        let view = agent_core::view_int8(blob, params).map_err(Error::Blob)?;
+        let slot = cortex_m::singleton!(: Model = view).ok_or(Error::Io)?;
+        Ok(slot)
     }
 }
 
@@ -110,7 +115,7 @@ mod model {
 
     /// Decode `blob` and fold it, both in their static memory.
     #[inline(never)]
-    pub fn load(blob: &[u8]) -> Result<&'static FoldedF32, Error> {
+    pub fn load(blob: &'static [u8]) -> Result<&'static FoldedF32, Error> {
         // SAFETY: called once at start-up (single-threaded), the only
         // borrows of RAW and FOLDED. All-zero bytes are valid values of
         // both: integers, floats, arrays of them and the field-less enum
@@ -125,8 +130,6 @@ mod model {
         Ok(folded)
     }
 }
-
-use model::Model;
 
 /// Bytes of the model flash partition (flash bank 2; the whole bank).
 const MODEL_FLASH_BYTES: usize = 1 << 20;
@@ -175,8 +178,8 @@ fn program_model_flash(file: &mut HostFile) -> Result<&'static [u8], Error> {
     let part: &'static [u8] = part;
     part.get(..len).ok_or(Error::Io)
 }
-/// The loop state (VO, observation); written once at start-up.
-static mut FIRMWARE: MaybeUninit<Firmware<'static, Model>> = MaybeUninit::uninit();
+/// The VO's state; built in place once at start-up.
+static mut VO: MaybeUninit<Vo<&'static mut [u8]>> = MaybeUninit::uninit();
 
 /// Telemetry to a host file, or nowhere.
 struct Sink(Option<HostFile>);
@@ -188,19 +191,6 @@ impl TelemetrySink for Sink {
             None => Ok(()),
         }
     }
-}
-
-/// Build the loop state in its static slot. `Vo::new` returns the VO by
-/// value, so its state passes through this (popped) frame once.
-#[inline(never)]
-fn init_firmware(
-    slot: &'static mut MaybeUninit<Firmware<'static, Model>>,
-    camera: vo_core::Camera,
-    storage: &'static mut [u8],
-    model: &'static Model,
-    config: Config,
-) -> Result<&'static mut Firmware<'static, Model>, Error> {
-    Firmware::init_in(slot, camera, config, storage, model)
 }
 
 fn run() -> Result<(), Error> {
@@ -234,16 +224,16 @@ fn run() -> Result<(), Error> {
     // SAFETY: single-threaded start-up; each static is borrowed exactly once
     // here and the borrows live for the rest of the program.
     // FRAME_BUF was zeroed by `zero_sram12`, so it is an initialised array.
-    let (frame_buf, storage, slot) = unsafe {
+    let (frame_buf, storage, vo_slot) = unsafe {
         (
             (*addr_of_mut!(FRAME_BUF)).assume_init_mut(),
             &mut *addr_of_mut!(STORAGE),
-            &mut *addr_of_mut!(FIRMWARE),
+            &mut *addr_of_mut!(VO),
         )
     };
 
-    // flash bank 2: program the blob, then decode it from there into the
-    // static model (the blob itself is never copied to RAM)
+    // flash bank 2: program the blob, then read it there in place (the blob
+    // itself is never copied to RAM)
     let mut blob_file = HostFile::open_read(blob_path)?;
     let blob = program_model_flash(&mut blob_file)?;
     let blob_len = blob.len();
@@ -273,7 +263,8 @@ fn run() -> Result<(), Error> {
         blob_len,
         model::KIND
     );
-    let fw = init_firmware(slot, camera, storage, model, config)?;
+    let vo = init_vo(vo_slot, camera, config, storage)?;
+    let mut fw = Firmware::new(vo, model);
     let (init_stack, _) = stack::peak();
     stack::paint();
 
@@ -299,15 +290,16 @@ fn run() -> Result<(), Error> {
     hprintln!("{}", line.as_str());
     let (loop_stack, stack_size) = stack::peak();
     hprintln!(
-        "memory: state {} B, VO storage {} B, model {} B ({}), frame buffer {} B, \
-         blob {} B in flash; stack peak {} B loading the model, {} B at start-up, \
-         {} B in the loop (of {} B)",
-        Firmware::<Model>::STATE_BYTES,
+        "memory: VO state {} B, VO storage {} B, model {} B ({}), frame buffer {} B, \
+         blob {} B in flash, policy working memory {} B on the stack; stack peak \
+         {} B loading the model, {} B at start-up, {} B in the loop (of {} B)",
+        VO_STATE_BYTES,
         STORAGE_BYTES,
         model::BYTES,
         model::KIND,
         FRAME_BUF_BYTES,
         blob_len,
+        POLICY_STACK_BYTES,
         model_stack,
         init_stack,
         loop_stack,

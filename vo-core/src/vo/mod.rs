@@ -66,6 +66,26 @@ pub const STATE_BYTES: usize = core::mem::size_of::<Vo<[u8; 0], DEFAULT_KEYPOINT
 impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
     /// A VO for `camera` with `config`, using `storage` for its pyramids.
     pub fn new(camera: Camera, config: Config, storage: S) -> Result<Self, Error> {
+        Self::check(&camera, &config, &storage)?;
+        Ok(Self::fresh(camera, config, storage))
+    }
+
+    /// [`Vo::new`] written straight into `slot` (e.g. a `static` on a
+    /// firmware), returning the VO there: the inputs are checked first, so
+    /// the state is built in its place and never passes through the
+    /// caller's stack as a returned value (about 290 KB at the default
+    /// capacities, more than a microcontroller's stack).
+    pub fn init_in(
+        slot: &mut core::mem::MaybeUninit<Self>,
+        camera: Camera,
+        config: Config,
+        storage: S,
+    ) -> Result<&mut Self, Error> {
+        Self::check(&camera, &config, &storage)?;
+        Ok(slot.write(Self::fresh(camera, config, storage)))
+    }
+
+    fn check(camera: &Camera, config: &Config, storage: &S) -> Result<(), Error> {
         camera.validate()?;
         config.validate()?;
         let (w, h) = (camera.width as usize, camera.height as usize);
@@ -75,8 +95,15 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         if storage.as_ref().len() < storage_bytes(w, h) {
             return Err(Error::StorageTooSmall);
         }
+        Ok(())
+    }
+
+    /// The initial state of checked inputs (inlined into its callers, so
+    /// [`Vo::init_in`] writes it in place).
+    #[inline(always)]
+    fn fresh(camera: Camera, config: Config, storage: S) -> Self {
         let px_angle = 2.0 * libm::atan(config.seed_px_noise / (2.0 * camera.fx));
-        Ok(Self {
+        Self {
             storage,
             slot: 0,
             has_prev: false,
@@ -89,7 +116,7 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
                 features: HVec::new(),
                 keyframes: HVec::new(),
                 next_kf_id: 0,
-                reloc: core::array::from_fn(|_| RelocKeyframe::empty()),
+                reloc: [RelocKeyframe::empty(); RELOC_KEYFRAMES],
                 reloc_next: 0,
                 reloc_tries: 0,
                 pose: Se3::identity(),
@@ -113,7 +140,7 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
                 bear_b: [Vec3::zeros(); MAX_FEATURES],
                 rng: Rng::new(RANSAC_SEED),
             },
-        })
+        }
     }
 
     /// The configuration.

@@ -22,7 +22,7 @@ pub(super) struct RelocFeature {
     pub(super) patches: [[u8; BORDERED * BORDERED]; RELOC_LEVELS],
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub(super) struct RelocKeyframe {
     pub(super) valid: bool,
     pub(super) pose: Se3,
@@ -31,6 +31,7 @@ pub(super) struct RelocKeyframe {
 }
 
 impl RelocKeyframe {
+    #[inline(always)]
     pub(super) fn empty() -> Self {
         Self {
             valid: false,
