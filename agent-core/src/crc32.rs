@@ -25,11 +25,38 @@ const fn build_table() -> [u32; 256] {
 
 /// CRC-32 of `bytes`.
 pub fn crc32(bytes: &[u8]) -> u32 {
-    let mut c = 0xFFFF_FFFFu32;
-    for &b in bytes {
-        c = TABLE[((c ^ u32::from(b)) & 0xFF) as usize] ^ (c >> 8);
+    Crc32::new().update(bytes).finish()
+}
+
+/// CRC-32 over data that arrives in pieces (a record streamed from a
+/// device): `Crc32::new().update(a).update(b).finish() == crc32(ab)`.
+#[derive(Clone, Copy, Debug)]
+pub struct Crc32(u32);
+
+impl Crc32 {
+    /// Nothing read yet.
+    pub const fn new() -> Self {
+        Crc32(0xFFFF_FFFF)
     }
-    c ^ 0xFFFF_FFFF
+
+    /// Add `bytes`.
+    pub fn update(mut self, bytes: &[u8]) -> Self {
+        for &b in bytes {
+            self.0 = TABLE[((self.0 ^ u32::from(b)) & 0xFF) as usize] ^ (self.0 >> 8);
+        }
+        self
+    }
+
+    /// The CRC of everything added.
+    pub fn finish(self) -> u32 {
+        self.0 ^ 0xFFFF_FFFF
+    }
+}
+
+impl Default for Crc32 {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 #[cfg(test)]
@@ -44,5 +71,10 @@ mod tests {
             crc32(b"The quick brown fox jumps over the lazy dog"),
             0x414F_A339
         );
+        let data = b"The quick brown fox jumps over the lazy dog";
+        for cut in 0..=data.len() {
+            let (a, b) = data.split_at(cut);
+            assert_eq!(Crc32::new().update(a).update(b).finish(), crc32(data));
+        }
     }
 }

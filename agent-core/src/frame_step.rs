@@ -93,6 +93,30 @@ impl<C: Clock> FrameStep<C> {
     ) -> Result<Option<&'v FrameReport<K>>, Error> {
         let t0 = self.clock.ticks();
         vo.track(image, timestamp, ground_truth)?;
+        self.tracked(vo, t0)
+    }
+
+    /// [`FrameStep::track`] of the frame a camera driver wrote into the VO
+    /// itself ([`Vo::next_frame_mut`], tracked by [`Vo::track_in_place`]):
+    /// no separate frame buffer.
+    pub fn track_in_place<'v, S: AsRef<[u8]> + AsMut<[u8]>, const K: usize>(
+        &mut self,
+        vo: &'v mut Vo<S, K>,
+        timestamp: f64,
+        ground_truth: Option<&Se3>,
+    ) -> Result<Option<&'v FrameReport<K>>, Error> {
+        let t0 = self.clock.ticks();
+        vo.track_in_place(timestamp, ground_truth)?;
+        self.tracked(vo, t0)
+    }
+
+    /// After tracking (started at `t0`): the timing, and the report when
+    /// the frame awaits the policy.
+    fn tracked<'v, S: AsRef<[u8]> + AsMut<[u8]>, const K: usize>(
+        &mut self,
+        vo: &'v Vo<S, K>,
+        t0: u64,
+    ) -> Result<Option<&'v FrameReport<K>>, Error> {
         self.tracked_at = self.clock.ticks();
         self.track_ticks = self.tracked_at.saturating_sub(t0);
         Ok(if vo.awaiting_decision() {

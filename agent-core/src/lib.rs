@@ -109,7 +109,7 @@ pub mod reference;
 pub mod synthetic;
 
 pub use blob::{decode_f32, encode_f32};
-pub use crc32::crc32;
+pub use crc32::{crc32, Crc32};
 pub use error::Error;
 pub use folded::{FoldedF32, Scratch};
 pub use frame_step::{Clock, FrameStep, FrameTicks, NoClock};

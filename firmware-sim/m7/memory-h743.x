@@ -4,8 +4,8 @@
    FLASH       1 MiB   0x08000000 (bank 1) 0x00000000 (ZBT SSRAM1)  vectors, code, read-only data
    MODELFLASH  1 MiB   0x08100000 (bank 2) 0x00100000 (ZBT SSRAM1)  the agent blob, read in place
    DTCM      128 KiB   0x20000000          0x20000000 (SSRAM2/3)    the stack
-   RAM       512 KiB   0x24000000 (AXI)    0x20020000 (SSRAM2/3)    .data, .bss: loop state, VO pyramids
-   SRAM12    256 KiB   0x30000000 (D2)     0x200A0000 (SSRAM2/3)    camera frame buffer, decoded model
+   RAM       512 KiB   0x24000000 (AXI)    0x20020000 (SSRAM2/3)    .data, .bss: VO state, VO pyramids (frames go into them)
+   SRAM12    256 KiB   0x30000000 (D2)     0x200A0000 (SSRAM2/3)    the int8 model's f32 constants
 
    The sizes are the part's, so the linker refuses an image that would not
    fit it. The image (FLASH) is held to the 1 MiB flash target, the other

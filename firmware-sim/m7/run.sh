@@ -72,8 +72,9 @@ DTCM_LEN=$(region_len DTCM)
 MODELFLASH_LEN=$(region_len MODELFLASH)
 
 # Flash = what the image stores (vectors, code, read-only data, .data's
-# initialiser); AXI RAM = .data + .bss + .uninit; D2 SRAM = .sram12 (frame
-# buffer, int8 model); the stack is DTCM (its peak comes from a run).
+# initialiser); AXI RAM = .data + .bss + .uninit (VO state and pyramids);
+# D2 SRAM = .sram12 (the int8 model's f32 constants); the stack is DTCM (its
+# peak comes from a run).
 read -r FLASH_USED AXI_USED D2_USED < <(size -A "$ELF" | awk '
     $1 == ".vector_table" || $1 == ".text" || $1 == ".rodata" { flash += $2 }
     $1 == ".data" { flash += $2; ram += $2 }

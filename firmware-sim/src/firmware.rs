@@ -9,9 +9,11 @@
 //! keyframe insertion, as the heuristics do.
 //!
 //! All memory is borrowed from the caller and sized at compile time: the
-//! VO's pyramid storage ([`STORAGE_BYTES`]), the model, one frame buffer
-//! ([`FRAME_BUF_BYTES`]). The host puts them on the heap once at start-up,
-//! the Cortex-M7 image in `static`s.
+//! VO and its pyramid storage ([`STORAGE_BYTES`]), the model. There is no
+//! frame buffer: each frame's pixels are read straight into the VO's next
+//! pyramid ([`Vo::next_frame_mut`], as a camera's DMA would write them), the
+//! rest of the record through a few bytes of stack. The host puts the
+//! memory on the heap once at start-up, the Cortex-M7 image in `static`s.
 //!
 //! The policy is any [`agent_core::Policy`]: the folded f32 network
 //! ([`FoldedF32`], from an f32 blob), the int8 one ([`ModelInt8`], from an
@@ -26,10 +28,12 @@ use agent_core::{
     Action, FoldedF32, FrameStep, ModelF32, ModelInt8, Observation, Policy, Quantisation, Scratch,
 };
 use vo_core::report::FrameReport;
-use vo_core::{Camera, Config, Decisions, ImageView, Stage, Vo};
+use vo_core::{Camera, Config, Decisions, Stage, Vo};
 
 use crate::error::Error;
-use crate::replay::{ByteSource, Frame, ReplayReader, FRAME_PAYLOAD_OVERHEAD, RECORD_OVERHEAD};
+use crate::replay::{
+    ByteSource, Frame, FrameHead, ReplayReader, FRAME_PAYLOAD_OVERHEAD, RECORD_OVERHEAD,
+};
 use crate::telemetry::{Telemetry, TelemetrySink, TELEMETRY_MAX};
 
 /// Widest frame the firmware is built for.
@@ -40,8 +44,10 @@ pub const MAX_HEIGHT: usize = 240;
 pub const MAX_FRAME_PIXELS: usize = MAX_WIDTH * MAX_HEIGHT;
 /// Bytes of the VO's image storage (two pyramids of the largest frame).
 pub const STORAGE_BYTES: usize = vo_core::storage_bytes(MAX_WIDTH, MAX_HEIGHT);
-/// Bytes of the frame buffer: one replay record of the largest frame.
-pub const FRAME_BUF_BYTES: usize = MAX_FRAME_PIXELS + FRAME_PAYLOAD_OVERHEAD + RECORD_OVERHEAD;
+/// Largest replay record the loop accepts: one frame of the largest size
+/// (a reader with a frame buffer would need this many bytes; the loop reads
+/// the pixels into the VO's pyramid storage instead).
+pub const FRAME_RECORD_MAX: usize = MAX_FRAME_PIXELS + FRAME_PAYLOAD_OVERHEAD + RECORD_OVERHEAD;
 
 /// The weight storage of a blob, from its header.
 pub fn blob_quantisation(blob: &[u8]) -> Result<Quantisation, Error> {
@@ -230,28 +236,42 @@ impl<'a, 's, P: Policy> Firmware<'a, 's, P> {
         self.vo
     }
 
-    /// Process one frame.
+    /// Process one frame: its pixels are copied into the VO's next pyramid
+    /// ([`Vo::next_frame_mut`]), then [`Firmware::step_in_place`].
     pub fn step<C: Clock>(
         &mut self,
         frame: &Frame<'_>,
         clock: &mut C,
     ) -> Result<FrameResult, Error> {
+        let dst = self.vo.next_frame_mut()?;
+        if dst.len() != frame.pixels.len() {
+            return Err(Error::Vo(vo_core::Error::ImageSizeMismatch));
+        }
+        dst.copy_from_slice(frame.pixels);
+        self.step_in_place(&frame.head(), clock)
+    }
+
+    /// Process the frame whose pixels are already in the VO
+    /// ([`Vo::next_frame_mut`]; the rest of its record is `head`).
+    pub fn step_in_place<C: Clock>(
+        &mut self,
+        head: &FrameHead,
+        clock: &mut C,
+    ) -> Result<FrameResult, Error> {
         // Track the frame, let the agent decide on it (an agent step: the
         // VO tracks now and did at the previous frame), finish the frame.
-        let cam = self.vo.camera();
-        let image = ImageView::new(frame.pixels, cam.width as usize, cam.height as usize)?;
-        let gt = frame.gt_se3();
+        let gt = head.gt_se3();
         let mut steps = FrameStep::new(clock);
         let (decisions, action, forward_ticks) =
-            match steps.track(self.vo, image, frame.timestamp, gt.as_ref())? {
+            match steps.track_in_place(self.vo, head.timestamp, gt.as_ref())? {
                 Some(report) => decide_by_policy(self.policy, report, &mut steps),
                 None => (Decisions::HEURISTIC, None, 0),
             };
         let (report, ticks) = steps.finish(self.vo, decisions)?;
         Ok(FrameResult {
             telemetry: Telemetry {
-                frame: frame.index,
-                timestamp: frame.timestamp,
+                frame: head.index,
+                timestamp: head.timestamp,
                 stage: report.stage,
                 pose: report.pose.to_array7(),
                 keyframe: report.keyframe_inserted,
@@ -267,21 +287,25 @@ impl<'a, 's, P: Policy> Firmware<'a, 's, P> {
         })
     }
 
-    /// Run the rest of `reader` through the loop: one frame at a time into
-    /// `frame_buf`, telemetry to `sink`, `on_frame` after each frame (the
-    /// per-frame report). Stops at the first error.
+    /// Run the rest of `reader` through the loop: each frame's pixels read
+    /// straight into the VO's pyramid storage (no frame buffer: on the part
+    /// the camera's DMA would write there), telemetry to `sink`, `on_frame`
+    /// after each frame (the per-frame report). Stops at the first error.
     pub fn run<S: ByteSource, C: Clock, T: TelemetrySink>(
         &mut self,
         reader: &mut ReplayReader<S>,
-        frame_buf: &mut [u8],
         clock: &mut C,
         sink: &mut T,
         mut on_frame: impl FnMut(&FrameResult),
     ) -> Result<Totals, Error> {
         let mut totals = Totals::default();
         let mut out = [0u8; TELEMETRY_MAX];
-        while let Some(frame) = reader.next_frame(frame_buf)? {
-            let r = self.step(&frame, clock)?;
+        loop {
+            let pixels = self.vo.next_frame_mut()?;
+            let Some(head) = reader.next_frame_in_place(pixels, FRAME_RECORD_MAX)? else {
+                break;
+            };
+            let r = self.step_in_place(&head, clock)?;
             sink.send(r.telemetry.encode(&mut out)?)?;
             totals.add(&r);
             on_frame(&r);

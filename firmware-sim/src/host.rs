@@ -13,9 +13,9 @@ use vo_core::{Camera, Config, Se3, So3, Vec3};
 
 use crate::error::Error;
 use crate::firmware::{
-    init_vo, Clock, Firmware, FrameResult, Totals, FRAME_BUF_BYTES, STORAGE_BYTES, VO_STATE_BYTES,
+    init_vo, Clock, Firmware, FrameResult, Totals, STORAGE_BYTES, VO_STATE_BYTES,
 };
-use crate::replay::{ReplayHeader, ReplayReader, ReplayWriter, SliceSource};
+use crate::replay::{ReplayHeader, ReplayReader, ReplayWriter, SliceSource, FRAME_HEAD_MAX};
 
 /// Nanoseconds since the clock was made.
 #[derive(Clone, Copy, Debug)]
@@ -43,7 +43,8 @@ pub struct Memory {
     pub storage: usize,
     /// The decoded model.
     pub model: usize,
-    /// The frame buffer.
+    /// The frame buffer outside the VO: only a record's head, on the stack
+    /// ([`FRAME_HEAD_MAX`]); the pixels go straight into the VO's pyramid.
     pub frame_buf: usize,
 }
 
@@ -82,13 +83,12 @@ pub fn load_model(blob: &[u8]) -> Result<BoxedModel, agent_core::Error> {
     )
 }
 
-/// The loop's memory, allocated at start-up: the model, the VO storage, the
-/// frame buffer and the output buffers (sized for the replay's frame count).
+/// The loop's memory, allocated at start-up: the model, the VO storage and
+/// the output buffers (sized for the replay's frame count).
 pub struct HostFirmware<'r> {
     reader: ReplayReader<SliceSource<'r>>,
     model: BoxedModel,
     storage: Vec<u8>,
-    frame_buf: Vec<u8>,
     frames: Vec<FrameResult>,
     telemetry: Vec<u8>,
     config: Config,
@@ -110,7 +110,6 @@ impl<'r> HostFirmware<'r> {
             reader,
             model,
             storage: vec![0u8; STORAGE_BYTES],
-            frame_buf: vec![0u8; FRAME_BUF_BYTES],
             frames: Vec::with_capacity(n),
             telemetry: Vec::with_capacity(n * crate::telemetry::TELEMETRY_MAX),
             config,
@@ -128,7 +127,6 @@ impl<'r> HostFirmware<'r> {
             reader,
             model,
             storage,
-            frame_buf,
             frames,
             telemetry,
             config,
@@ -138,13 +136,12 @@ impl<'r> HostFirmware<'r> {
         let push = |r: &FrameResult| frames.push(*r);
         let mut vo_slot = MaybeUninit::uninit();
         let vo = init_vo(&mut vo_slot, camera, *config, storage)?;
-        let totals =
-            Firmware::new(vo, &*model).run(reader, frame_buf, &mut clock, telemetry, push)?;
+        let totals = Firmware::new(vo, &*model).run(reader, &mut clock, telemetry, push)?;
         let memory = Memory {
             state: VO_STATE_BYTES,
             storage: self.storage.len(),
             model: self.model.bytes(),
-            frame_buf: self.frame_buf.len(),
+            frame_buf: FRAME_HEAD_MAX,
         };
         Ok((totals, memory))
     }

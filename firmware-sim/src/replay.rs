@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use vo_core::{Camera, Distortion, Se3, So3, Vec3};
 
 use crate::error::Error;
-use agent_core::crc32;
+use agent_core::{crc32, Crc32};
 
 /// First bytes of every replay file.
 pub const MAGIC: [u8; 8] = *b"RLVOREPL";
@@ -217,7 +217,46 @@ pub struct Frame<'a> {
     pub pixels: &'a [u8],
 }
 
+/// A frame record without its pixels: what
+/// [`ReplayReader::next_frame_in_place`] returns (the pixels went to the
+/// caller's buffer). Its postcard encoding is the start of a [`Frame`]'s.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameHead {
+    /// Frame index, 0-based and consecutive.
+    pub index: u32,
+    /// Timestamp in seconds.
+    pub timestamp: f64,
+    /// Ground-truth `T_world_cam` as `[tx ty tz qx qy qz qw]`, when recorded.
+    pub gt_pose: Option<[f64; 7]>,
+}
+
+/// Most bytes of a frame payload before its first pixel: the head (index
+/// varint, timestamp, ground-truth option) and the pixel count (a varint of
+/// the pointer width, at most 10 bytes).
+pub const FRAME_HEAD_MAX: usize = 5 + 8 + 1 + 7 * 8 + 10;
+
 impl Frame<'_> {
+    /// The record without its pixels.
+    pub fn head(&self) -> FrameHead {
+        FrameHead {
+            index: self.index,
+            timestamp: self.timestamp,
+            gt_pose: self.gt_pose,
+        }
+    }
+
+    /// [`FrameHead::check`].
+    pub fn check(&self, previous: Option<f64>) -> Result<(), Error> {
+        self.head().check(previous)
+    }
+
+    /// [`FrameHead::gt_se3`].
+    pub fn gt_se3(&self) -> Option<Se3> {
+        self.head().gt_se3()
+    }
+}
+
+impl FrameHead {
     /// Check the values a CRC cannot vouch for: a finite timestamp greater
     /// than `previous` (the last frame's, if any), and a ground-truth pose
     /// of finite values with a unit quaternion
@@ -424,6 +463,133 @@ impl<S: ByteSource> ReplayReader<S> {
         self.done = false;
         Ok(Some(frame))
     }
+
+    /// [`next_frame`](Self::next_frame) without a frame buffer: the pixels
+    /// are read straight into `pixels` (exactly
+    /// [`ReplayHeader::frame_pixels`] bytes, e.g. the VO's
+    /// `Vo::next_frame_mut`), the rest of the record through
+    /// [`FRAME_HEAD_MAX`] bytes of stack. A record longer than `capacity`
+    /// is [`Error::FrameTooLarge`]. Every input gives what `next_frame`
+    /// with a `capacity`-byte buffer gives: the same frames, the same
+    /// errors in the same order (the CRC is checked before any field is
+    /// trusted). After an error `pixels` holds whatever was read.
+    pub fn next_frame_in_place(
+        &mut self,
+        pixels: &mut [u8],
+        capacity: usize,
+    ) -> Result<Option<FrameHead>, Error> {
+        if self.done {
+            return Ok(None);
+        }
+        if self.next >= self.header.frame_count {
+            self.done = true;
+            if !self.src.at_end()? {
+                return Err(Error::TrailingBytes {
+                    record: self.header.frame_count.saturating_add(1),
+                });
+            }
+            return Ok(None);
+        }
+        let index = self.next;
+        let record = index.saturating_add(1);
+        let expected = self.header.frame_pixels();
+        if pixels.len() != expected as usize {
+            return Err(Error::FrameSize {
+                frame: index,
+                expected,
+                found: u32::try_from(pixels.len()).unwrap_or(u32::MAX),
+            });
+        }
+        // as in `next_frame`: a failure poisons the reader
+        self.done = true;
+        let mut word = [0u8; 4];
+        if !self.src.read_exact(&mut word)? {
+            return Err(Error::Truncated { record });
+        }
+        let len = u32::from_le_bytes(word);
+        if len as usize > capacity {
+            return Err(Error::FrameTooLarge {
+                record,
+                needed: len,
+                capacity: u32::try_from(capacity).unwrap_or(u32::MAX),
+            });
+        }
+        let len = len as usize;
+        let mut head_buf = [0u8; FRAME_HEAD_MAX];
+        let first = head_buf
+            .get_mut(..len.min(FRAME_HEAD_MAX))
+            .ok_or(Error::Malformed { record })?;
+        if !self.src.read_exact(first)? {
+            return Err(Error::Truncated { record });
+        }
+        let mut crc = Crc32::new().update(first);
+        let parsed = parse_head(first);
+        match parsed {
+            // a record of exactly one frame of this size: pixels in place
+            Some((_, used, n)) if n == pixels.len() && used.checked_add(n) == Some(len) => {
+                let (have, rest) = pixels.split_at_mut(first.len() - used);
+                have.copy_from_slice(first.get(used..).ok_or(Error::Malformed { record })?);
+                if !self.src.read_exact(rest)? {
+                    return Err(Error::Truncated { record });
+                }
+                crc = crc.update(rest);
+            }
+            // anything else is an error once the CRC is checked: only the
+            // CRC of the rest is needed
+            _ => {
+                let mut left = len - first.len();
+                let mut chunk = [0u8; 64];
+                while left > 0 {
+                    let part = chunk.get_mut(..left.min(64)).ok_or(Error::Io)?;
+                    if !self.src.read_exact(part)? {
+                        return Err(Error::Truncated { record });
+                    }
+                    crc = crc.update(part);
+                    left -= part.len();
+                }
+            }
+        }
+        if !self.src.read_exact(&mut word)? {
+            return Err(Error::Truncated { record });
+        }
+        if crc.finish() != u32::from_le_bytes(word) {
+            return Err(Error::Checksum { record });
+        }
+        let Some((head, _, n)) = parsed.filter(|&(_, used, n)| used.checked_add(n) == Some(len))
+        else {
+            return Err(Error::Malformed { record });
+        };
+        if head.index != index {
+            return Err(Error::FrameOrder {
+                expected: index,
+                found: head.index,
+            });
+        }
+        if n != expected as usize {
+            return Err(Error::FrameSize {
+                frame: index,
+                expected,
+                found: u32::try_from(n).unwrap_or(u32::MAX),
+            });
+        }
+        head.check(self.last_timestamp)?;
+        self.last_timestamp = Some(head.timestamp);
+        self.next = index + 1;
+        self.done = false;
+        Ok(Some(head))
+    }
+}
+
+/// The head of a frame payload and its pixel count, parsed as postcard
+/// parses a [`Frame`] (the count as a slice length: a varint of the pointer
+/// width); also the bytes they take. `None` where that parse fails.
+fn parse_head(bytes: &[u8]) -> Option<(FrameHead, usize, usize)> {
+    let (head, rest) = postcard::take_from_bytes::<FrameHead>(bytes).ok()?;
+    #[cfg(target_pointer_width = "64")]
+    let (n, rest) = postcard::take_from_bytes::<u64>(rest).ok()?;
+    #[cfg(not(target_pointer_width = "64"))]
+    let (n, rest) = postcard::take_from_bytes::<u32>(rest).ok()?;
+    Some((head, bytes.len() - rest.len(), usize::try_from(n).ok()?))
 }
 
 /// Encode one record (`len | payload | crc`) of `value` into `out`; returns
@@ -573,12 +739,32 @@ mod tests {
     }
 
     /// Read all frames; the error if any.
+    /// Frames read, or the error, with the buffered reader; the in-place
+    /// reader must give exactly the same on every input.
     fn read_all(data: &[u8]) -> Result<u32, Error> {
+        let buffered = read_all_buffered(data);
+        assert_eq!(read_all_in_place(data), buffered, "in-place reader differs");
+        buffered
+    }
+
+    fn read_all_buffered(data: &[u8]) -> Result<u32, Error> {
         let mut r = ReplayReader::open(SliceSource::new(data))?;
         let mut buf = std::vec![0u8; r.header().frame_record_capacity()];
         let mut n = 0;
         while let Some(f) = r.next_frame(&mut buf)? {
             assert_eq!(f.pixels, &pixels(f.index)[..]);
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    fn read_all_in_place(data: &[u8]) -> Result<u32, Error> {
+        let mut r = ReplayReader::open(SliceSource::new(data))?;
+        let capacity = r.header().frame_record_capacity();
+        let mut px = std::vec![0u8; r.header().frame_pixels() as usize];
+        let mut n = 0;
+        while let Some(h) = r.next_frame_in_place(&mut px, capacity)? {
+            assert_eq!(px, pixels(h.index));
             n += 1;
         }
         Ok(n)

@@ -174,6 +174,19 @@ pub fn build_pyramid(img: &ImageView, out: &mut [u8]) -> Result<(), Error> {
         let dst = out.get_mut(y * w..(y + 1) * w).ok_or(Error::InvalidImage)?;
         dst.copy_from_slice(src);
     }
+    build_upper_levels(out, w, h)
+}
+
+/// Build levels 1.. of a pyramid whose level 0 (`w x h`, row-major at the
+/// start of `out`) is already in place: [`build_pyramid`] without the copy
+/// of the image, for a frame written straight into the storage.
+pub fn build_upper_levels(out: &mut [u8], w: usize, h: usize) -> Result<(), Error> {
+    if w > MAX_WIDTH || h > MAX_HEIGHT || w < MIN_SIDE || h < MIN_SIDE {
+        return Err(Error::ImageSizeMismatch);
+    }
+    if out.len() < pyramid_bytes(w, h) {
+        return Err(Error::InvalidImage);
+    }
     for l in 1..LEVELS {
         let (pw, ph) = (w >> (l - 1), h >> (l - 1));
         let (cw, ch) = (w >> l, h >> l);

@@ -40,6 +40,7 @@ fn read(bytes: &[u8]) {
     let mut buf = vec![0u8; capacity];
     let mut frames = 0u32;
     let mut previous = None;
+    let mut seen = Vec::new();
     loop {
         match reader.next_frame(&mut buf) {
             Ok(Some(frame)) => {
@@ -47,17 +48,42 @@ fn read(bytes: &[u8]) {
                 assert!(frames <= header.frame_count, "more frames than the header");
                 check_frame(&frame, previous);
                 previous = Some(frame.timestamp);
+                seen.push(Ok((frame.head(), frame.pixels.to_vec())));
             }
             Ok(None) => {
                 assert_eq!(frames, header.frame_count, "ended early without an error");
                 break;
             }
-            Err(_) => break,
+            Err(e) => {
+                seen.push(Err(e));
+                break;
+            }
         }
     }
     // after the end or an error the reader stays stopped
     assert!(matches!(reader.next_frame(&mut buf), Ok(None)));
     assert!(header.max_frames_in(bytes.len()) >= frames);
+    // the in-place reader (pixels straight into the caller's frame, as the
+    // firmware loop reads them) gives the same frames and the same error
+    let pixels = header.frame_pixels() as usize;
+    if pixels <= bytes.len() {
+        let Ok(mut reader) = ReplayReader::open(SliceSource::new(bytes)) else {
+            panic!("the second open failed");
+        };
+        let mut px = vec![0u8; pixels];
+        let mut again = Vec::new();
+        loop {
+            match reader.next_frame_in_place(&mut px, capacity) {
+                Ok(Some(head)) => again.push(Ok((head, px.clone()))),
+                Ok(None) => break,
+                Err(e) => {
+                    again.push(Err(e));
+                    break;
+                }
+            }
+        }
+        assert_eq!(again, seen, "the in-place reader differs");
+    }
 }
 
 fn check_frame(frame: &Frame<'_>, previous: Option<f64>) {

@@ -35,10 +35,10 @@ use cortex_m as _;
 use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hprintln};
 use firmware_sim::firmware::{
-    init_vo, write_frame_line_insn, write_totals_line_insn, Firmware, FRAME_BUF_BYTES,
-    POLICY_STACK_BYTES, STORAGE_BYTES, VO_STATE_BYTES,
+    init_vo, write_frame_line_insn, write_totals_line_insn, Firmware, POLICY_STACK_BYTES,
+    STORAGE_BYTES, VO_STATE_BYTES,
 };
-use firmware_sim::replay::ReplayReader;
+use firmware_sim::replay::{ReplayReader, FRAME_HEAD_MAX};
 use firmware_sim::telemetry::TelemetrySink;
 use firmware_sim::Error;
 use vo_core::{Config, Vo};
@@ -135,10 +135,6 @@ mod model {
 const MODEL_FLASH_BYTES: usize = 1 << 20;
 const _: () = assert!(model::BLOB_MAX_LEN <= MODEL_FLASH_BYTES);
 
-/// The camera driver's frame buffer, in D2 SRAM (NOLOAD: zeroed by
-/// [`zero_sram12`]).
-#[link_section = ".sram12.frame_buf"]
-static mut FRAME_BUF: MaybeUninit<[u8; FRAME_BUF_BYTES]> = MaybeUninit::uninit();
 /// The VO's pyramid storage.
 static mut STORAGE: [u8; STORAGE_BYTES] = [0; STORAGE_BYTES];
 /// The model partition of flash (NOLOAD: never copied to RAM).
@@ -223,14 +219,7 @@ fn run() -> Result<(), Error> {
 
     // SAFETY: single-threaded start-up; each static is borrowed exactly once
     // here and the borrows live for the rest of the program.
-    // FRAME_BUF was zeroed by `zero_sram12`, so it is an initialised array.
-    let (frame_buf, storage, vo_slot) = unsafe {
-        (
-            (*addr_of_mut!(FRAME_BUF)).assume_init_mut(),
-            &mut *addr_of_mut!(STORAGE),
-            &mut *addr_of_mut!(VO),
-        )
-    };
+    let (storage, vo_slot) = unsafe { (&mut *addr_of_mut!(STORAGE), &mut *addr_of_mut!(VO)) };
 
     // flash bank 2: program the blob, then read it there in place (the blob
     // itself is never copied to RAM)
@@ -279,7 +268,7 @@ fn run() -> Result<(), Error> {
         counted
     );
     let mut line: heapless::String<320> = heapless::String::new();
-    let totals = fw.run(&mut reader, frame_buf, &mut clock, &mut sink, |r| {
+    let totals = fw.run(&mut reader, &mut clock, &mut sink, |r| {
         line.clear();
         // a line longer than the buffer is cut, never an error
         let _ = write_frame_line_insn(&mut line, r, clock::INSN_PER_TICK);
@@ -290,14 +279,15 @@ fn run() -> Result<(), Error> {
     hprintln!("{}", line.as_str());
     let (loop_stack, stack_size) = stack::peak();
     hprintln!(
-        "memory: VO state {} B, VO storage {} B, model {} B ({}), frame buffer {} B, \
-         blob {} B in flash, policy working memory {} B on the stack; stack peak \
+        "memory: VO state {} B, VO storage {} B, model {} B ({}), frame buffer {} B \
+         (a record head on the stack; the pixels go into the VO storage), blob {} B in \
+         flash, policy working memory {} B on the stack; stack peak \
          {} B loading the model, {} B at start-up, {} B in the loop (of {} B)",
         VO_STATE_BYTES,
         STORAGE_BYTES,
         model::BYTES,
         model::KIND,
-        FRAME_BUF_BYTES,
+        FRAME_HEAD_MAX,
         blob_len,
         POLICY_STACK_BYTES,
         model_stack,

@@ -15,6 +15,8 @@
 #[cfg(test)]
 mod diagnose;
 mod feature;
+#[cfg(test)]
+mod in_place_tests;
 mod init;
 mod keyframes;
 mod reloc;
@@ -30,7 +32,9 @@ use crate::decision::{Decisions, GRID_CELL_SIZES};
 use crate::error::Error;
 use crate::geometry::{Se3, Vec2, Vec3};
 use crate::image::ImageView;
-use crate::pyramid::{build_pyramid, levels, pyramid_bytes, MAX_HEIGHT, MAX_WIDTH, MIN_SIDE};
+use crate::pyramid::{
+    build_pyramid, build_upper_levels, levels, pyramid_bytes, MAX_HEIGHT, MAX_WIDTH, MIN_SIDE,
+};
 use crate::report::{FrameReport, Stage, DEFAULT_KEYPOINTS};
 use crate::rng::Rng;
 use heapless::Vec as HVec;
@@ -197,7 +201,7 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
             return Err(Error::ImageSizeMismatch);
         }
         let grid_px = self.grid_px(&decisions)?;
-        self.track_with(image, timestamp, ground_truth, grid_px)?;
+        self.track_with(Some(image), timestamp, ground_truth, grid_px)?;
         self.decide(decisions)
     }
 
@@ -220,7 +224,33 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         ground_truth: Option<&Se3>,
     ) -> Result<&FrameReport<K>, Error> {
         let grid_px = self.st.cfg.grid_cell_px;
-        self.track_with(image, timestamp, ground_truth, grid_px)?;
+        self.track_with(Some(image), timestamp, ground_truth, grid_px)?;
+        Ok(&self.st.report)
+    }
+
+    /// Where the next frame's pixels go (`width x height` bytes, row-major):
+    /// level 0 of the pyramid storage the next [`Vo::track_in_place`] uses,
+    /// so a camera driver can write (DMA) a frame straight into the VO and
+    /// no separate frame buffer is needed. Its contents on return are stale;
+    /// writing it leaves the current frame (the other pyramid) untouched.
+    pub fn next_frame_mut(&mut self) -> Result<&mut [u8], Error> {
+        let (w, h) = (self.st.cam.width as usize, self.st.cam.height as usize);
+        let start = (1 - self.slot) * pyramid_bytes(w, h);
+        self.storage
+            .as_mut()
+            .get_mut(start..start + w * h)
+            .ok_or(Error::StorageTooSmall)
+    }
+
+    /// [`Vo::track`] of the frame written into [`Vo::next_frame_mut`]: the
+    /// same results, bit for bit, as `track` of an image of those pixels.
+    pub fn track_in_place(
+        &mut self,
+        timestamp: f64,
+        ground_truth: Option<&Se3>,
+    ) -> Result<&FrameReport<K>, Error> {
+        let grid_px = self.st.cfg.grid_cell_px;
+        self.track_with(None, timestamp, ground_truth, grid_px)?;
         Ok(&self.st.report)
     }
 
@@ -261,15 +291,17 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         }
     }
 
+    /// Track a frame: `image`, or (`None`) the pixels already written into
+    /// [`Vo::next_frame_mut`].
     fn track_with(
         &mut self,
-        image: ImageView,
+        image: Option<ImageView>,
         timestamp: f64,
         ground_truth: Option<&Se3>,
         grid_px: u16,
     ) -> Result<(), Error> {
         let (w, h) = (self.st.cam.width as usize, self.st.cam.height as usize);
-        if image.width() != w || image.height() != h {
+        if image.is_some_and(|im| im.width() != w || im.height() != h) {
             return Err(Error::ImageSizeMismatch);
         }
         if let Some(gt) = ground_truth {
@@ -284,7 +316,11 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         let buf = buf.get_mut(..2 * half).ok_or(Error::StorageTooSmall)?;
         let (s0, s1) = buf.split_at_mut(half);
         let cur_slot = 1 - self.slot;
-        build_pyramid(&image, if cur_slot == 0 { &mut *s0 } else { &mut *s1 })?;
+        let cur_pyramid = if cur_slot == 0 { &mut *s0 } else { &mut *s1 };
+        match image {
+            Some(image) => build_pyramid(&image, cur_pyramid)?,
+            None => build_upper_levels(cur_pyramid, w, h)?,
+        }
         let (cur_buf, prev_buf) = if cur_slot == 0 {
             (&*s0, &*s1)
         } else {
