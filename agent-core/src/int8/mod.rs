@@ -166,8 +166,11 @@ pub(crate) const I16_MAX: f32 = 32767.0;
 /// interleaved zeros and used half of each `pmaddwd`. 32-element blocks
 /// were fastest on the host (16 and 64 lose to shuffles / spills), 8-element
 /// blocks take the rest of the 88-input first layer. On Cortex-M the same
-/// code compiles to scalar `SMLABB`-style multiply-accumulates.
-#[inline]
+/// code compiles to scalar `SMLABB`-style multiply-accumulates. Always
+/// inlined: out of line (as LLVM left it for the Cortex-M7 once it was
+/// generic over the weight storage) the calls and spills cost 7 % more
+/// instructions per forward pass.
+#[inline(always)]
 fn dot_i8_i16<E: Weight>(a: &[E], b: &[i16]) -> i32 {
     let split = (a.len().min(b.len()) / BLOCK) * BLOCK;
     let (a_blocks, a_rest) = a.split_at(split);

@@ -3,21 +3,23 @@
 //! Command line (QEMU `-append`): `REPLAY BLOB [TELEMETRY_OUT] [NAME=VALUE
 //! ...]` (VO settings by `vo_core::Config::set` name). The agent
 //! blob is programmed once into the model flash partition (over
-//! semihosting, as a flasher writes it), read there in place and decoded
-//! into the static model: int8 by default (the shipped
-//! `models/agent_vo_int8.postcard`), folded f32 with the cargo feature
-//! `f32`; a blob of the other kind is refused with
-//! `Blob(WrongQuantisation)`; the replay is streamed frame by frame over
-//! semihosting into one static frame buffer, as from a camera driver. The
-//! same `firmware_sim::firmware::Firmware` loop as on the host runs each
-//! frame; a text report goes to stdout and the telemetry (COBS-framed
+//! semihosting, as a flasher writes it) and read there in place: int8 by
+//! default (the shipped `models/agent_vo_int8.postcard`; its weights are
+//! used in flash, only its f32 constants are decoded into RAM), folded f32
+//! with the cargo feature `f32` (decoded and folded into RAM); a blob of
+//! the other kind is refused with `Blob(WrongQuantisation)`. The replay is
+//! streamed frame by frame over semihosting, each frame's pixels straight
+//! into the VO's next pyramid, as a camera's DMA would write them (no frame
+//! buffer). The same `firmware_sim::firmware::Firmware` loop as on the host
+//! runs each frame; a text report goes to stdout and the telemetry (COBS-framed
 //! postcard) to `TELEMETRY_OUT`. Exit code 0 on success, 1 on any error,
 //! printed as `error: <Debug of firmware_sim::Error>` (a fault, too:
 //! `HardFault`, never a hang).
 //!
 //! Memory: an STM32H743-class map (`memory-h743.x`): the image in flash
-//! bank 1, the blob in bank 2, the stack in DTCM, loop state and pyramids
-//! in AXI SRAM, frame buffer and model in D2 SRAM. Cost: under QEMU
+//! bank 1, the blob in bank 2, the stack in DTCM, the VO's state and
+//! pyramids in AXI SRAM (the VO built in its static slot), the int8 model's
+//! f32 constants in D2 SRAM. Cost: under QEMU
 //! `-icount shift=0` every instruction advances virtual time by 1 ns, so
 //! SysTick ticks count instructions ([`clock::INSN_PER_TICK`]); the report
 //! lines give instructions per stage.
@@ -147,7 +149,7 @@ extern "C" {
     static mut __esram12: u32;
 }
 
-/// Zero D2 SRAM's statics (the frame buffer, the int8 model): cortex-m-rt
+/// Zero D2 SRAM's statics (the int8 model's constants): cortex-m-rt
 /// only zeroes .bss. Called first thing, before any of them is borrowed.
 fn zero_sram12() {
     let start = addr_of_mut!(__ssram12) as *mut u8;
