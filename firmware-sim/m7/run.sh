@@ -150,7 +150,9 @@ fi
 # --- the CI check -------------------------------------------------------------
 # host tools run without RUSTC from route B (they are host builds)
 HOST_ENV=(env -u RUSTC -u RUSTC_BOOTSTRAP -u LD_LIBRARY_PATH -u RUSTFLAGS)
-RLVO=("${HOST_ENV[@]}" cargo run -q -p host-train --bin rlvo --)
+# the demo build of rlvo (no `train` feature: `firmware` needs no burn, and a
+# `-p host-train` build with burn would not reuse the workspace test build)
+RLVO=("${HOST_ENV[@]}" cargo run -q -p host-train --no-default-features --bin rlvo --)
 CI_DIR=target/m7/ci
 mkdir -p "$CI_DIR"
 # (KITTI 07 squeezed to 320x240 does not initialise within 30 frames with the
