@@ -72,8 +72,9 @@ DTCM_LEN=$(region_len DTCM)
 MODELFLASH_LEN=$(region_len MODELFLASH)
 
 # Flash = what the image stores (vectors, code, read-only data, .data's
-# initialiser); AXI RAM = .data + .bss + .uninit; D2 SRAM = .sram12 (frame
-# buffer, int8 model); the stack is DTCM (its peak comes from a run).
+# initialiser); AXI RAM = .data + .bss + .uninit (VO state and pyramids);
+# D2 SRAM = .sram12 (the int8 model's f32 constants); the stack is DTCM (its
+# peak comes from a run).
 read -r FLASH_USED AXI_USED D2_USED < <(size -A "$ELF" | awk '
     $1 == ".vector_table" || $1 == ".text" || $1 == ".rodata" { flash += $2 }
     $1 == ".data" { flash += $2; ram += $2 }
@@ -149,7 +150,9 @@ fi
 # --- the CI check -------------------------------------------------------------
 # host tools run without RUSTC from route B (they are host builds)
 HOST_ENV=(env -u RUSTC -u RUSTC_BOOTSTRAP -u LD_LIBRARY_PATH -u RUSTFLAGS)
-RLVO=("${HOST_ENV[@]}" cargo run -q -p host-train --bin rlvo --)
+# the demo build of rlvo (no `train` feature: `firmware` needs no burn, and a
+# `-p host-train` build with burn would not reuse the workspace test build)
+RLVO=("${HOST_ENV[@]}" cargo run -q -p host-train --no-default-features --bin rlvo --)
 CI_DIR=target/m7/ci
 mkdir -p "$CI_DIR"
 # (KITTI 07 squeezed to 320x240 does not initialise within 30 frames with the

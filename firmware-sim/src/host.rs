@@ -5,14 +5,17 @@
 //! allocates nothing (proved by `tests/no_heap.rs` with a counting global
 //! allocator).
 
+use std::mem::MaybeUninit;
 use std::time::Instant;
 
 use agent_core::{FoldedF32, LoadedModel, ModelF32, ModelInt8};
 use vo_core::{Camera, Config, Se3, So3, Vec3};
 
 use crate::error::Error;
-use crate::firmware::{Clock, Firmware, FrameResult, Totals, FRAME_BUF_BYTES, STORAGE_BYTES};
-use crate::replay::{ReplayHeader, ReplayReader, ReplayWriter, SliceSource};
+use crate::firmware::{
+    init_vo, Clock, Firmware, FrameResult, Totals, STORAGE_BYTES, VO_STATE_BYTES,
+};
+use crate::replay::{ReplayHeader, ReplayReader, ReplayWriter, SliceSource, FRAME_HEAD_MAX};
 
 /// Nanoseconds since the clock was made.
 #[derive(Clone, Copy, Debug)]
@@ -33,13 +36,15 @@ impl Clock for HostClock {
 /// Static memory of the loop, in bytes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Memory {
-    /// VO state, policy reference and observation ([`Firmware`]).
+    /// VO state without its pyramid storage
+    /// ([`crate::firmware::VO_STATE_BYTES`]).
     pub state: usize,
     /// VO pyramid storage.
     pub storage: usize,
     /// The decoded model.
     pub model: usize,
-    /// The frame buffer.
+    /// The frame buffer outside the VO: only a record's head, on the stack
+    /// ([`FRAME_HEAD_MAX`]); the pixels go straight into the VO's pyramid.
     pub frame_buf: usize,
 }
 
@@ -78,13 +83,12 @@ pub fn load_model(blob: &[u8]) -> Result<BoxedModel, agent_core::Error> {
     )
 }
 
-/// The loop's memory, allocated at start-up: the model, the VO storage, the
-/// frame buffer and the output buffers (sized for the replay's frame count).
+/// The loop's memory, allocated at start-up: the model, the VO storage and
+/// the output buffers (sized for the replay's frame count).
 pub struct HostFirmware<'r> {
     reader: ReplayReader<SliceSource<'r>>,
     model: BoxedModel,
     storage: Vec<u8>,
-    frame_buf: Vec<u8>,
     frames: Vec<FrameResult>,
     telemetry: Vec<u8>,
     config: Config,
@@ -106,7 +110,6 @@ impl<'r> HostFirmware<'r> {
             reader,
             model,
             storage: vec![0u8; STORAGE_BYTES],
-            frame_buf: vec![0u8; FRAME_BUF_BYTES],
             frames: Vec::with_capacity(n),
             telemetry: Vec::with_capacity(n * crate::telemetry::TELEMETRY_MAX),
             config,
@@ -124,7 +127,6 @@ impl<'r> HostFirmware<'r> {
             reader,
             model,
             storage,
-            frame_buf,
             frames,
             telemetry,
             config,
@@ -132,13 +134,14 @@ impl<'r> HostFirmware<'r> {
         let camera = reader.camera()?;
         let mut clock = HostClock::default();
         let push = |r: &FrameResult| frames.push(*r);
-        let totals = Firmware::new(camera, *config, storage, &*model)?
-            .run(reader, frame_buf, &mut clock, telemetry, push)?;
+        let mut vo_slot = MaybeUninit::uninit();
+        let vo = init_vo(&mut vo_slot, camera, *config, storage)?;
+        let totals = Firmware::new(vo, &*model).run(reader, &mut clock, telemetry, push)?;
         let memory = Memory {
-            state: Firmware::<BoxedModel>::STATE_BYTES,
+            state: VO_STATE_BYTES,
             storage: self.storage.len(),
             model: self.model.bytes(),
-            frame_buf: self.frame_buf.len(),
+            frame_buf: FRAME_HEAD_MAX,
         };
         Ok((totals, memory))
     }

@@ -3,21 +3,23 @@
 //! Command line (QEMU `-append`): `REPLAY BLOB [TELEMETRY_OUT] [NAME=VALUE
 //! ...]` (VO settings by `vo_core::Config::set` name). The agent
 //! blob is programmed once into the model flash partition (over
-//! semihosting, as a flasher writes it), read there in place and decoded
-//! into the static model: int8 by default (the shipped
-//! `models/agent_vo_int8.postcard`), folded f32 with the cargo feature
-//! `f32`; a blob of the other kind is refused with
-//! `Blob(WrongQuantisation)`; the replay is streamed frame by frame over
-//! semihosting into one static frame buffer, as from a camera driver. The
-//! same `firmware_sim::firmware::Firmware` loop as on the host runs each
-//! frame; a text report goes to stdout and the telemetry (COBS-framed
+//! semihosting, as a flasher writes it) and read there in place: int8 by
+//! default (the shipped `models/agent_vo_int8.postcard`; its weights are
+//! used in flash, only its f32 constants are decoded into RAM), folded f32
+//! with the cargo feature `f32` (decoded and folded into RAM); a blob of
+//! the other kind is refused with `Blob(WrongQuantisation)`. The replay is
+//! streamed frame by frame over semihosting, each frame's pixels straight
+//! into the VO's next pyramid, as a camera's DMA would write them (no frame
+//! buffer). The same `firmware_sim::firmware::Firmware` loop as on the host
+//! runs each frame; a text report goes to stdout and the telemetry (COBS-framed
 //! postcard) to `TELEMETRY_OUT`. Exit code 0 on success, 1 on any error,
 //! printed as `error: <Debug of firmware_sim::Error>` (a fault, too:
 //! `HardFault`, never a hang).
 //!
 //! Memory: an STM32H743-class map (`memory-h743.x`): the image in flash
-//! bank 1, the blob in bank 2, the stack in DTCM, loop state and pyramids
-//! in AXI SRAM, frame buffer and model in D2 SRAM. Cost: under QEMU
+//! bank 1, the blob in bank 2, the stack in DTCM, the VO's state and
+//! pyramids in AXI SRAM (the VO built in its static slot), the int8 model's
+//! f32 constants in D2 SRAM. Cost: under QEMU
 //! `-icount shift=0` every instruction advances virtual time by 1 ns, so
 //! SysTick ticks count instructions ([`clock::INSN_PER_TICK`]); the report
 //! lines give instructions per stage.
@@ -35,50 +37,55 @@ use cortex_m as _;
 use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hprintln};
 use firmware_sim::firmware::{
-    write_frame_line_insn, write_totals_line_insn, Firmware, FRAME_BUF_BYTES, STORAGE_BYTES,
+    init_vo, write_frame_line_insn, write_totals_line_insn, Firmware, POLICY_STACK_BYTES,
+    STORAGE_BYTES, VO_STATE_BYTES,
 };
-use firmware_sim::replay::ReplayReader;
+use firmware_sim::replay::{ReplayReader, FRAME_HEAD_MAX};
 use firmware_sim::telemetry::TelemetrySink;
 use firmware_sim::Error;
-use vo_core::Config;
+use vo_core::{Config, Vo};
 
 use semihosting::HostFile;
 
 #[cfg(not(feature = "f32"))]
 mod model {
-    //! The int8 policy: decoded straight from the blob.
+    //! The int8 policy: its weights read in place from the blob in flash,
+    //! only the f32 constants decoded into RAM.
     use agent_core::int8::INT8_BLOB_MAX_LEN;
-    use agent_core::ModelInt8;
+    use agent_core::{Int8Params, ModelInt8View};
     use core::mem::MaybeUninit;
     use core::ptr::addr_of_mut;
     use firmware_sim::Error;
 
     /// The network the loop runs.
-    pub type Model = ModelInt8;
+    pub type Model = ModelInt8View<'static>;
     /// Largest blob this image accepts.
     pub const BLOB_MAX_LEN: usize = INT8_BLOB_MAX_LEN;
     /// "int8" or "f32".
     pub const KIND: &str = "int8";
     /// The blob kind this image runs.
     pub const QUANT: agent_core::Quantisation = agent_core::Quantisation::Int8;
-    /// Bytes of the static model memory.
-    pub const BYTES: usize = core::mem::size_of::<ModelInt8>();
+    /// Bytes of the static model memory (the f32 constants; the weights
+    /// stay in flash).
+    pub const BYTES: usize = core::mem::size_of::<Int8Params>();
 
     /// In D2 SRAM (NOLOAD: zeroed by `crate::zero_sram12` at start-up).
     #[link_section = ".sram12.model"]
-    static mut MODEL: MaybeUninit<ModelInt8> = MaybeUninit::uninit();
+    static mut PARAMS: MaybeUninit<Int8Params> = MaybeUninit::uninit();
 
-    /// Decode `blob` into the static model, in place.
+    /// Check `blob` (in flash), decode its f32 constants into the static
+    /// memory, and return the network over the blob's weight bytes.
     #[inline(never)]
-    pub fn load(blob: &[u8]) -> Result<&'static ModelInt8, Error> {
+    pub fn load(blob: &'static [u8]) -> Result<&'static Model, Error> {
         // SAFETY: called once at start-up (single-threaded), the only borrow
-        // of MODEL, after `zero_sram12` cleared its bytes. All-zero bytes
-        // are a valid ModelInt8: it holds only integers, floats, arrays of
+        // of PARAMS, after `zero_sram12` cleared its bytes. All-zero bytes
+        // are a valid Int8Params: it holds only integers, floats, arrays of
         // them and the field-less enum `Quantisation`, whose first variant
         // has discriminant 0.
-        let model = unsafe { (*addr_of_mut!(MODEL)).assume_init_mut() };
-        firmware_sim::firmware::load_blob_int8(blob, model)?;
-        Ok(model)
+        let params = unsafe { (*addr_of_mut!(PARAMS)).assume_init_mut() };
+        let view = agent_core::view_int8(blob, params).map_err(Error::Blob)?;
+        let slot = cortex_m::singleton!(: Model = view).ok_or(Error::Io)?;
+        Ok(slot)
     }
 }
 
@@ -110,7 +117,7 @@ mod model {
 
     /// Decode `blob` and fold it, both in their static memory.
     #[inline(never)]
-    pub fn load(blob: &[u8]) -> Result<&'static FoldedF32, Error> {
+    pub fn load(blob: &'static [u8]) -> Result<&'static FoldedF32, Error> {
         // SAFETY: called once at start-up (single-threaded), the only
         // borrows of RAW and FOLDED. All-zero bytes are valid values of
         // both: integers, floats, arrays of them and the field-less enum
@@ -126,16 +133,10 @@ mod model {
     }
 }
 
-use model::Model;
-
 /// Bytes of the model flash partition (flash bank 2; the whole bank).
 const MODEL_FLASH_BYTES: usize = 1 << 20;
 const _: () = assert!(model::BLOB_MAX_LEN <= MODEL_FLASH_BYTES);
 
-/// The camera driver's frame buffer, in D2 SRAM (NOLOAD: zeroed by
-/// [`zero_sram12`]).
-#[link_section = ".sram12.frame_buf"]
-static mut FRAME_BUF: MaybeUninit<[u8; FRAME_BUF_BYTES]> = MaybeUninit::uninit();
 /// The VO's pyramid storage.
 static mut STORAGE: [u8; STORAGE_BYTES] = [0; STORAGE_BYTES];
 /// The model partition of flash (NOLOAD: never copied to RAM).
@@ -148,7 +149,7 @@ extern "C" {
     static mut __esram12: u32;
 }
 
-/// Zero D2 SRAM's statics (the frame buffer, the int8 model): cortex-m-rt
+/// Zero D2 SRAM's statics (the int8 model's constants): cortex-m-rt
 /// only zeroes .bss. Called first thing, before any of them is borrowed.
 fn zero_sram12() {
     let start = addr_of_mut!(__ssram12) as *mut u8;
@@ -175,8 +176,8 @@ fn program_model_flash(file: &mut HostFile) -> Result<&'static [u8], Error> {
     let part: &'static [u8] = part;
     part.get(..len).ok_or(Error::Io)
 }
-/// The loop state (VO, observation); written once at start-up.
-static mut FIRMWARE: MaybeUninit<Firmware<'static, Model>> = MaybeUninit::uninit();
+/// The VO's state; built in place once at start-up.
+static mut VO: MaybeUninit<Vo<&'static mut [u8]>> = MaybeUninit::uninit();
 
 /// Telemetry to a host file, or nowhere.
 struct Sink(Option<HostFile>);
@@ -188,19 +189,6 @@ impl TelemetrySink for Sink {
             None => Ok(()),
         }
     }
-}
-
-/// Build the loop state in its static slot. `Vo::new` returns the VO by
-/// value, so its state passes through this (popped) frame once.
-#[inline(never)]
-fn init_firmware(
-    slot: &'static mut MaybeUninit<Firmware<'static, Model>>,
-    camera: vo_core::Camera,
-    storage: &'static mut [u8],
-    model: &'static Model,
-    config: Config,
-) -> Result<&'static mut Firmware<'static, Model>, Error> {
-    Firmware::init_in(slot, camera, config, storage, model)
 }
 
 fn run() -> Result<(), Error> {
@@ -233,17 +221,10 @@ fn run() -> Result<(), Error> {
 
     // SAFETY: single-threaded start-up; each static is borrowed exactly once
     // here and the borrows live for the rest of the program.
-    // FRAME_BUF was zeroed by `zero_sram12`, so it is an initialised array.
-    let (frame_buf, storage, slot) = unsafe {
-        (
-            (*addr_of_mut!(FRAME_BUF)).assume_init_mut(),
-            &mut *addr_of_mut!(STORAGE),
-            &mut *addr_of_mut!(FIRMWARE),
-        )
-    };
+    let (storage, vo_slot) = unsafe { (&mut *addr_of_mut!(STORAGE), &mut *addr_of_mut!(VO)) };
 
-    // flash bank 2: program the blob, then decode it from there into the
-    // static model (the blob itself is never copied to RAM)
+    // flash bank 2: program the blob, then read it there in place (the blob
+    // itself is never copied to RAM)
     let mut blob_file = HostFile::open_read(blob_path)?;
     let blob = program_model_flash(&mut blob_file)?;
     let blob_len = blob.len();
@@ -273,7 +254,8 @@ fn run() -> Result<(), Error> {
         blob_len,
         model::KIND
     );
-    let fw = init_firmware(slot, camera, storage, model, config)?;
+    let vo = init_vo(vo_slot, camera, config, storage)?;
+    let mut fw = Firmware::new(vo, model);
     let (init_stack, _) = stack::peak();
     stack::paint();
 
@@ -288,7 +270,7 @@ fn run() -> Result<(), Error> {
         counted
     );
     let mut line: heapless::String<320> = heapless::String::new();
-    let totals = fw.run(&mut reader, frame_buf, &mut clock, &mut sink, |r| {
+    let totals = fw.run(&mut reader, &mut clock, &mut sink, |r| {
         line.clear();
         // a line longer than the buffer is cut, never an error
         let _ = write_frame_line_insn(&mut line, r, clock::INSN_PER_TICK);
@@ -299,15 +281,17 @@ fn run() -> Result<(), Error> {
     hprintln!("{}", line.as_str());
     let (loop_stack, stack_size) = stack::peak();
     hprintln!(
-        "memory: state {} B, VO storage {} B, model {} B ({}), frame buffer {} B, \
-         blob {} B in flash; stack peak {} B loading the model, {} B at start-up, \
-         {} B in the loop (of {} B)",
-        Firmware::<Model>::STATE_BYTES,
+        "memory: VO state {} B, VO storage {} B, model {} B ({}), frame buffer {} B \
+         (a record head on the stack; the pixels go into the VO storage), blob {} B in \
+         flash, policy working memory {} B on the stack; stack peak \
+         {} B loading the model, {} B at start-up, {} B in the loop (of {} B)",
+        VO_STATE_BYTES,
         STORAGE_BYTES,
         model::BYTES,
         model::KIND,
-        FRAME_BUF_BYTES,
+        FRAME_HEAD_MAX,
         blob_len,
+        POLICY_STACK_BYTES,
         model_stack,
         init_stack,
         loop_stack,
