@@ -32,17 +32,6 @@ impl<const K: usize> State<K> {
         }
     }
 
-    /// Ground-truth initialisation: new tracks in the empty grid cells of
-    /// `cur`, referenced to this frame (`t_0r`: its pose in the first
-    /// initialisation frame, kept in the track's seed).
-    fn replenish_init(&mut self, cur: &[Level; LEVELS], t_0r: &Se3, grid_px: u16) {
-        let reference = Seed::new(*t_0r, Vec3::z(), 1.0, 1.0);
-        self.detect(cur, grid_px, |_, px| {
-            // no keyframe observation: the track starts after keyframe 0
-            Some(Feature::new(Kind::Init, px, reference))
-        });
-    }
-
     pub(super) fn initialise(
         &mut self,
         cur: &[Level; LEVELS],
@@ -81,29 +70,11 @@ impl<const K: usize> State<K> {
         });
         self.init_frames += 1;
         crate::trace!("frame {} init tracks {}", self.frame, self.features.len());
-        if self.init_frames > self.cfg.init_max_frames as u32 {
+        if self.features.len() < self.cfg.init_min_features as usize
+            || self.init_frames > self.cfg.init_max_frames as u32
+        {
             self.start_init(cur, gt, grid_px);
             return Ok(false);
-        }
-        if self.features.len() < self.cfg.init_min_features as usize {
-            match (own, self.init_gt, gt) {
-                (false, Some(gt0), Some(gt)) => {
-                    // With ground truth every track can be triangulated
-                    // against the frame it was detected in, so the tracks
-                    // that survived stay and new ones fill the empty cells.
-                    // Under fast forward motion most tracks are lost in
-                    // their first frame (no image flow to predict them
-                    // from yet); restarting on every such frame discarded
-                    // the survivors with their parallax, and the start of
-                    // tracking waited tens of frames.
-                    self.replenish_init(cur, &(gt0.inverse() * *gt), grid_px);
-                    return Ok(false);
-                }
-                _ => {
-                    self.start_init(cur, gt, grid_px);
-                    return Ok(false);
-                }
-            }
         }
         let n = self.features.len();
         for (v, f) in self.vals.iter_mut().zip(self.features.iter()) {
@@ -169,14 +140,10 @@ impl<const K: usize> State<K> {
             let Some(mut f) = self.features.get(i).copied() else {
                 continue;
             };
-            // tracks added after the first frame have no observation there
-            let from_start = f.n_obs > 0;
             f.kind = Kind::Landmark;
             f.point = self.pts[i] * s;
             f.n_obs = 0;
-            if from_start {
-                f.push_obs(kf0, f.px_ref);
-            }
+            f.push_obs(kf0, f.px_ref);
             f.push_obs(kf1, f.px);
             f.px_ref = f.px;
             if let Some(slot) = self.features.get_mut(w) {
@@ -222,28 +189,12 @@ impl<const K: usize> State<K> {
             else {
                 continue;
             };
-            // a track from the first frame, or one added later (its
-            // reference frame's pose `t_0r` in its seed): triangulated
-            // between its reference and the current frame
-            let from_start = f.n_obs > 0;
-            let t_0r = f.seed.t_w_ref;
-            let (t_rk, t_kr) = if from_start {
-                (*t_0k, t_k0)
-            } else {
-                let t_rk = t_0r.inverse() * *t_0k;
-                (t_rk, t_rk.inverse())
-            };
-            let Some(d) = depth_from_triangulation(&t_rk, &f0, &fk) else {
+            let Some(d) = depth_from_triangulation(t_0k, &f0, &fk) else {
                 continue;
             };
-            let p_r = f0 * d;
-            let parallax = libm::acos(f0.dot(&t_rk.rotation.act(&fk)).clamp(-1.0, 1.0));
-            let err = reprojection_error(&self.cam, &t_kr, &p_r, &f.px).unwrap_or(f64::MAX);
-            let p0 = if from_start {
-                p_r
-            } else {
-                t_0r.transform(&p_r)
-            };
+            let p0 = f0 * d;
+            let parallax = libm::acos(f0.dot(&t_0k.rotation.act(&fk)).clamp(-1.0, 1.0));
+            let err = reprojection_error(&self.cam, &t_k0, &p0, &f.px).unwrap_or(f64::MAX);
             // the error bound scales with the metric baseline: keep it in pixels
             if err < 2.0 && parallax > 0.2f64.to_radians() {
                 n_wide += (parallax >= min_parallax) as usize;
