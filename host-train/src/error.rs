@@ -191,6 +191,27 @@ pub enum Error {
         /// Pairs needed.
         needed: usize,
     },
+    /// A VO configuration setting that cannot be applied: `at` says where it
+    /// came from (`--set NAME=VALUE`, `FILE:LINE` of a `--config` file, or a
+    /// training configuration's `[vo.config]` key), `msg` why (the field,
+    /// the value and what it accepts, from `vo_core::ConfigError`).
+    #[error("{at}: {msg}")]
+    Setting {
+        /// Where the setting came from.
+        at: String,
+        /// What is wrong with it.
+        msg: String,
+    },
+    /// An error of a computation over named inputs (e.g. an alignment of
+    /// two trajectory files), with the inputs it is about.
+    #[error("{at}: {source}")]
+    Inputs {
+        /// The inputs, e.g. `gt.txt (--gt) and est.txt (--est)`.
+        at: String,
+        /// The error.
+        #[source]
+        source: Box<Error>,
+    },
     /// An invalid argument (option value, parameter).
     #[error("invalid argument: {0}")]
     InvalidArgument(String),
@@ -246,6 +267,14 @@ impl Error {
         Error::Io {
             path: path.into(),
             source,
+        }
+    }
+
+    /// This error about the inputs `at` ([`Error::Inputs`]).
+    pub fn about(self, at: impl Into<String>) -> Self {
+        Error::Inputs {
+            at: at.into(),
+            source: Box::new(self),
         }
     }
 

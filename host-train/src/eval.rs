@@ -497,6 +497,19 @@ pub fn evaluate(gt: &Trajectory, est: &Trajectory, config: &EvalConfig) -> Resul
     })
 }
 
+/// Sim3-aligned ATE RMSE (m) of `estimate` against `ground_truth` with the
+/// default evaluation; `None` below 3 poses or when it cannot be evaluated
+/// (the score of a run, where no ATE is not an error). One definition for
+/// every "ATE up to the first failure" figure.
+pub fn ate_rmse(ground_truth: &Trajectory, estimate: &Trajectory) -> Option<f64> {
+    if estimate.len() < 3 {
+        return None;
+    }
+    evaluate(ground_truth, estimate, &EvalConfig::default())
+        .ok()
+        .map(|r| r.ate.rmse)
+}
+
 /// The [`DriftLengths::Auto`] choice for a path of `path_length` metres.
 pub fn auto_lengths(path_length: f64) -> Vec<f64> {
     let fits: Vec<f64> = KITTI_LENGTHS

@@ -109,16 +109,22 @@ pub struct CauseCount {
     pub resets: usize,
 }
 
-/// The causes that occur in `rows`, in check order.
-pub fn cause_counts<'a>(rows: impl IntoIterator<Item = &'a FrameRow>) -> Vec<CauseCount> {
-    let mut c: Vec<CauseCount> = Failure::ALL
+/// One zeroed count per failure cause, in [`Failure::ALL`] order (the
+/// order of every cause table).
+fn cause_table() -> Vec<CauseCount> {
+    Failure::ALL
         .iter()
         .map(|f| CauseCount {
             cause: f.name(),
             failures: 0,
             resets: 0,
         })
-        .collect();
+        .collect()
+}
+
+/// The causes that occur in `rows`, in check order.
+pub fn cause_counts<'a>(rows: impl IntoIterator<Item = &'a FrameRow>) -> Vec<CauseCount> {
+    let mut c = cause_table();
     for r in rows {
         let Some(f) = r.failure else { continue };
         if let Some(i) = Failure::ALL.iter().position(|&a| a == f) {
@@ -135,14 +141,7 @@ pub fn cause_counts<'a>(rows: impl IntoIterator<Item = &'a FrameRow>) -> Vec<Cau
 
 /// Merge per-sequence cause counts.
 pub fn merge_causes<'a>(counts: impl IntoIterator<Item = &'a [CauseCount]>) -> Vec<CauseCount> {
-    let mut all: Vec<CauseCount> = Failure::ALL
-        .iter()
-        .map(|f| CauseCount {
-            cause: f.name(),
-            failures: 0,
-            resets: 0,
-        })
-        .collect();
+    let mut all = cause_table();
     for cs in counts {
         for c in cs {
             if let Some(a) = all.iter_mut().find(|a| a.cause == c.cause) {

@@ -10,7 +10,7 @@ use serde::Serialize;
 use vo_core::Config;
 
 use crate::error::{Error, Result};
-use crate::eval::{evaluate, EvalConfig, Stats};
+use crate::eval::{ate_rmse, evaluate, EvalConfig, Stats};
 use crate::runner::{
     causes_line, merge_causes, run_vo, CauseCount, DecisionPolicy, FrameSource, RunOutput,
 };
@@ -68,13 +68,12 @@ impl SequenceResult {
         let report = (out.trajectory.len() >= 3)
             .then(|| evaluate(ground_truth, &out.trajectory, &EvalConfig::default()).ok())
             .flatten();
-        let before = out.trajectory_before_failure().ok();
-        let ate_to_failure_m = match (&before, out.first_failure()) {
-            (_, None) => report.as_ref().map(|r| r.ate.rmse),
-            (Some(b), Some(_)) if b.len() >= 3 => evaluate(ground_truth, b, &EvalConfig::default())
+        let ate_to_failure_m = match out.first_failure() {
+            None => report.as_ref().map(|r| r.ate.rmse),
+            Some(_) => out
+                .trajectory_before_failure()
                 .ok()
-                .map(|r| r.ate.rmse),
-            _ => None,
+                .and_then(|b| ate_rmse(ground_truth, &b)),
         };
         Self {
             sequence: name.to_string(),

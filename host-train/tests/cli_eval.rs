@@ -1,31 +1,14 @@
 //! End-to-end tests of `rlvo eval`, `rlvo plot`, `rlvo demo`, `rlvo run --suite`
 //! and `rlvo grid-search` (the binary).
 
+mod support;
+
 use std::path::PathBuf;
-use std::process::Command;
 
 use host_train::perturb::{perturbed_copy, Perturbation};
 use host_train::Trajectory;
+use support::{rlvo, temp};
 use vo_core::{Se3, So3, Vec3};
-
-fn temp(tag: &str) -> PathBuf {
-    let p = std::env::temp_dir().join(format!("rlvo_cli_{tag}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&p);
-    std::fs::create_dir_all(&p).unwrap();
-    p
-}
-
-fn rlvo(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rlvo"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 fn drive() -> Trajectory {
     let mut t = Trajectory::default();

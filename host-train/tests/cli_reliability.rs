@@ -1,36 +1,14 @@
 //! The `rlvo` binary on bad input: a clear error naming the culprit and a
 //! non-zero exit, never a crash, a hang, a lost file or a silent result.
 
+mod support;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use host_train::dataset::GrayImage;
 use host_train::Trajectory;
+use support::{rlvo, s, temp};
 use vo_core::{Se3, So3, Vec3};
-
-fn temp(tag: &str) -> PathBuf {
-    let p = std::env::temp_dir().join(format!("rlvo_rel_{tag}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&p);
-    std::fs::create_dir_all(&p).unwrap();
-    p
-}
-
-/// Run `rlvo`: (success, stdout, stderr).
-fn rlvo(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_rlvo"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// A KITTI-layout sequence of `n` textured `w x h` frames under `root`.
 fn kitti_sequence(root: &Path, n: usize, w: u32, h: u32) -> PathBuf {
@@ -239,6 +217,26 @@ fn eval_of_a_trajectory_that_never_moves_is_an_error() {
     let (ok, stdout, err) = rlvo(&["eval", "--gt", s(&g), "--est", s(&e)]);
     assert!(!ok, "reported a score: {stdout}");
     assert!(err.contains("degenerate alignment"), "{err}");
+    // naming both files and which one does not move
+    let files = format!("{} (--gt) and {} (--est): ", s(&g), s(&e));
+    assert!(err.contains(&files), "{err}");
+    assert!(
+        err.contains("estimated positions are all the same point"),
+        "{err}"
+    );
+    let out = dir.join("plot.png");
+    let (ok, _, err) = rlvo(&["plot", "--gt", s(&g), "--est", s(&e), "--out", s(&out)]);
+    assert!(!ok && err.contains(&files), "{err}");
+    // no pose associated (times 100 s later): the files too
+    let late = Trajectory::new(
+        gt.stamps.iter().map(|t| t + 100.0).collect(),
+        gt.poses.clone(),
+    )
+    .unwrap();
+    late.write_tum(&e).unwrap();
+    let (ok, _, err) = rlvo(&["eval", "--gt", s(&g), "--est", s(&e)]);
+    assert!(!ok && err.contains(&files), "{err}");
+    assert!(err.contains("only 0 poses associated"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -299,4 +297,74 @@ fn ground_truth_init_without_ground_truth_names_the_dataset_and_the_alternative(
         "{err}"
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn config_file_errors_name_the_file_and_line_not_the_set_flag() {
+    let dir = temp("config_file");
+    let cfg = dir.join("best.toml");
+    std::fs::write(
+        &cfg,
+        "# overrides\n[config]\nsvo_min_tracked = 60\nmin_tracked = -5\n",
+    )
+    .unwrap();
+    let (ok, _, err) = rlvo(&["demo", "--config", s(&cfg)]);
+    assert!(!ok);
+    let at = format!(
+        "{}:4: min_tracked = -5: must be a whole number in 0..=65535",
+        s(&cfg)
+    );
+    assert!(err.contains(&at), "{err}");
+    assert!(!err.contains("--set"), "{err}");
+    // not a number, and not a table: the file and the line too
+    std::fs::write(&cfg, "[config]\nsvo_min_tracked = \"sixty\"\n").unwrap();
+    let (ok, _, err) = rlvo(&["demo", "--config", s(&cfg)]);
+    assert!(!ok && err.contains(&format!("{}:2:", s(&cfg))), "{err}");
+    assert!(err.contains("`svo_min_tracked` must be a number"), "{err}");
+    std::fs::write(&cfg, "\nconfig = 3\n").unwrap();
+    let (ok, _, err) = rlvo(&["demo", "--config", s(&cfg)]);
+    assert!(!ok && err.contains(&format!("{}:2:", s(&cfg))), "{err}");
+    // a --set value after a good file is blamed on the flag
+    std::fs::write(&cfg, "[config]\nsvo_min_tracked = 60\n").unwrap();
+    let (ok, _, err) = rlvo(&["demo", "--config", s(&cfg), "--set", "max_lost=1.5"]);
+    assert!(!ok, "{err}");
+    assert!(
+        err.contains("--set max_lost=1.5: must be a whole number in 0..=65535"),
+        "{err}"
+    );
+    assert!(!err.contains("best.toml"), "{err}");
+}
+
+#[test]
+fn set_errors_name_the_key_the_value_and_what_is_allowed() {
+    let (ok, _, tracked) = rlvo(&["demo", "--set", "min_tracked=-5"]);
+    assert!(!ok);
+    assert!(
+        tracked.contains("--set min_tracked=-5: must be a whole number in 0..=65535"),
+        "{tracked}"
+    );
+    let (ok, _, grid) = rlvo(&["demo", "--set", "grid_cell_px=31"]);
+    assert!(!ok);
+    assert!(
+        grid.contains(
+            "--set grid_cell_px=31: must be one of the grid cell sizes 20, 25, 30, 35, 40"
+        ),
+        "{grid}"
+    );
+    let (ok, _, unknown) = rlvo(&["demo", "--set", "grid_size=20"]);
+    assert!(!ok);
+    assert!(
+        unknown.contains("--set grid_size=20: unknown VO configuration name (known: grid_cell_px,"),
+        "{unknown}"
+    );
+    let (ok, _, nan) = rlvo(&["demo", "--set", "huber_px=abc"]);
+    assert!(
+        !ok && nan.contains("--set huber_px=abc: not a number"),
+        "{nan}"
+    );
+    let (ok, _, no_eq) = rlvo(&["demo", "--set", "huber_px"]);
+    assert!(
+        !ok && no_eq.contains("--set huber_px: expected NAME=VALUE"),
+        "{no_eq}"
+    );
 }

@@ -190,52 +190,197 @@ impl Default for Config {
     }
 }
 
+/// What a configuration field accepts (the reason carried by
+/// [`ConfigError::OutOfRange`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Allowed {
+    /// A whole number in `min..=max`.
+    Integer {
+        /// Smallest value accepted.
+        min: u32,
+        /// Largest value accepted.
+        max: u32,
+    },
+    /// One of [`GRID_CELL_SIZES`].
+    GridCellSize,
+    /// A finite number.
+    Finite,
+    /// A finite number above zero.
+    Positive,
+}
+
+impl core::fmt::Display for Allowed {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Allowed::Integer { min, max } => write!(f, "a whole number in {min}..={max}"),
+            Allowed::GridCellSize => {
+                f.write_str("one of the grid cell sizes")?;
+                for (i, s) in GRID_CELL_SIZES.iter().enumerate() {
+                    f.write_str(if i == 0 { " " } else { ", " })?;
+                    write!(f, "{s}")?;
+                }
+                Ok(())
+            }
+            Allowed::Finite => f.write_str("a finite number"),
+            Allowed::Positive => f.write_str("a finite number above 0"),
+        }
+    }
+}
+
+/// Why [`Config::set`] or [`Config::validate`] refused a configuration:
+/// which field, the value, and what the field accepts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ConfigError {
+    /// [`Config::set`] was given a name that is not in [`Config::FIELDS`]
+    /// (the caller holds the name).
+    UnknownName,
+    /// A field holds (or was given) a value it does not accept.
+    OutOfRange {
+        /// The field's name (as in [`Config::FIELDS`]).
+        field: &'static str,
+        /// The value given (or held, from [`Config::validate`]).
+        value: f64,
+        /// What the field accepts.
+        allowed: Allowed,
+    },
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ConfigError::UnknownName => f.write_str("unknown configuration name"),
+            ConfigError::OutOfRange {
+                field,
+                value,
+                allowed,
+            } => {
+                // exponent form where plain digits would run long
+                let a = libm::fabs(*value);
+                if a >= 1e16 || (a != 0.0 && a < 1e-6) {
+                    write!(f, "{field} = {value:e}: must be {allowed}")
+                } else {
+                    write!(f, "{field} = {value}: must be {allowed}")
+                }
+            }
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+impl From<ConfigError> for Error {
+    fn from(_: ConfigError) -> Self {
+        Error::InvalidConfig
+    }
+}
+
+/// `value` as an integer field of type `T` (whole, within `T`'s range).
+fn int<T: TryFrom<i64> + Into<u32> + Bounded>(
+    field: &'static str,
+    v: f64,
+) -> Result<T, ConfigError> {
+    let err = ConfigError::OutOfRange {
+        field,
+        value: v,
+        allowed: Allowed::Integer {
+            min: 0,
+            max: T::MAX.into(),
+        },
+    };
+    if !(v.is_finite() && v == libm::trunc(v)) {
+        return Err(err);
+    }
+    T::try_from(v as i64).map_err(|_| err)
+}
+
+/// The largest value of an unsigned field type.
+trait Bounded: Sized {
+    const MAX: Self;
+}
+impl Bounded for u8 {
+    const MAX: Self = u8::MAX;
+}
+impl Bounded for u16 {
+    const MAX: Self = u16::MAX;
+}
+
+/// `Ok` when `ok`, else `field`'s value `value` is out of `allowed`.
+fn check(ok: bool, field: &'static str, value: f64, allowed: Allowed) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange {
+            field,
+            value,
+            allowed,
+        })
+    }
+}
+
 impl Config {
     /// Set a numeric field by its name (for grid searches and command lines);
     /// booleans take 0 / 1, enums are set directly. Errors on an unknown name
-    /// or an out-of-range value, then re-validates.
-    pub fn set(&mut self, name: &str, value: f64) -> Result<(), Error> {
-        fn int<T: TryFrom<i64>>(v: f64) -> Result<T, Error> {
-            if !(v.is_finite() && v == libm::trunc(v)) {
-                return Err(Error::InvalidConfig);
+    /// or an out-of-range value (naming the field, the value given and what
+    /// it accepts), then re-validates; a refused value leaves the
+    /// configuration as it was.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), ConfigError> {
+        let mut next = *self;
+        next.assign(name, value)?;
+        // the value given, not the one stored (an f32 field holds 1e300 as inf)
+        next.validate().map_err(|e| match e {
+            ConfigError::OutOfRange { field, allowed, .. } if field == name => {
+                ConfigError::OutOfRange {
+                    field,
+                    value,
+                    allowed,
+                }
             }
-            T::try_from(v as i64).map_err(|_| Error::InvalidConfig)
-        }
+            e => e,
+        })?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Store `value` in the field `name` (whole numbers within the field's
+    /// type for integer fields), unvalidated.
+    fn assign(&mut self, name: &str, value: f64) -> Result<(), ConfigError> {
         match name {
-            "grid_cell_px" => self.grid_cell_px = int::<u16>(value)?,
-            "fast_threshold" => self.fast_threshold = int::<u8>(value)?,
-            "border_px" => self.border_px = int::<u16>(value)?,
-            "max_features" => self.max_features = int::<u16>(value)?,
-            "klt_top_level" => self.klt_top_level = int::<u8>(value)?,
-            "klt_iterations" => self.klt_iterations = int::<u8>(value)?,
+            "grid_cell_px" => self.grid_cell_px = int::<u16>("grid_cell_px", value)?,
+            "fast_threshold" => self.fast_threshold = int::<u8>("fast_threshold", value)?,
+            "border_px" => self.border_px = int::<u16>("border_px", value)?,
+            "max_features" => self.max_features = int::<u16>("max_features", value)?,
+            "klt_top_level" => self.klt_top_level = int::<u8>("klt_top_level", value)?,
+            "klt_iterations" => self.klt_iterations = int::<u8>("klt_iterations", value)?,
             "klt_max_residual" => self.klt_max_residual = value as f32,
             "klt_anchor_px" => self.klt_anchor_px = value as f32,
             "motion_prior" => self.motion_prior = value != 0.0,
             "rotation_fallback" => self.rotation_fallback = value != 0.0,
             "huber_px" => self.huber_px = value,
             "outlier_px" => self.outlier_px = value,
-            "pose_iterations" => self.pose_iterations = int::<u8>(value)?,
-            "min_tracked" => self.min_tracked = int::<u16>(value)?,
-            "max_lost" => self.max_lost = int::<u16>(value)?,
-            "max_reloc_tries" => self.max_reloc_tries = int::<u8>(value)?,
-            "reloc_min_inliers" => self.reloc_min_inliers = int::<u16>(value)?,
-            "max_keyframes" => self.max_keyframes = int::<u16>(value)?,
-            "structure_iterations" => self.structure_iterations = int::<u8>(value)?,
+            "pose_iterations" => self.pose_iterations = int::<u8>("pose_iterations", value)?,
+            "min_tracked" => self.min_tracked = int::<u16>("min_tracked", value)?,
+            "max_lost" => self.max_lost = int::<u16>("max_lost", value)?,
+            "max_reloc_tries" => self.max_reloc_tries = int::<u8>("max_reloc_tries", value)?,
+            "reloc_min_inliers" => self.reloc_min_inliers = int::<u16>("reloc_min_inliers", value)?,
+            "max_keyframes" => self.max_keyframes = int::<u16>("max_keyframes", value)?,
+            "structure_iterations" => {
+                self.structure_iterations = int::<u8>("structure_iterations", value)?
+            }
             "structure_min_parallax_deg" => self.structure_min_parallax_deg = value,
             "init_min_parallax_deg" => self.init_min_parallax_deg = value,
             "init_min_disparity_px" => self.init_min_disparity_px = value,
             "two_view_min_disparity_px" => self.two_view_min_disparity_px = value,
-            "init_min_features" => self.init_min_features = int::<u16>(value)?,
-            "init_max_frames" => self.init_max_frames = int::<u16>(value)?,
+            "init_min_features" => self.init_min_features = int::<u16>("init_min_features", value)?,
+            "init_max_frames" => self.init_max_frames = int::<u16>("init_max_frames", value)?,
             "seed_px_noise" => self.seed_px_noise = value,
             "seed_convergence_ratio" => self.seed_convergence_ratio = value,
-            "seed_max_outliers" => self.seed_max_outliers = int::<u16>(value)?,
+            "seed_max_outliers" => self.seed_max_outliers = int::<u16>("seed_max_outliers", value)?,
             "seed_max_rel_sigma" => self.seed_max_rel_sigma = value,
             "seed_epipolar_px" => self.seed_epipolar_px = value,
             "min_image_std" => self.min_image_std = value as f32,
-            "svo_max_tracked" => self.svo_max_tracked = int::<u16>(value)?,
-            "svo_min_frames" => self.svo_min_frames = int::<u16>(value)?,
-            "svo_min_tracked" => self.svo_min_tracked = int::<u16>(value)?,
+            "svo_max_tracked" => self.svo_max_tracked = int::<u16>("svo_max_tracked", value)?,
+            "svo_min_frames" => self.svo_min_frames = int::<u16>("svo_min_frames", value)?,
+            "svo_min_tracked" => self.svo_min_tracked = int::<u16>("svo_min_tracked", value)?,
             "svo_min_disparity_px" => self.svo_min_disparity_px = value,
             "svo_min_dist_frac" => self.svo_min_dist_frac = value,
             "svo_min_angle_deg" => self.svo_min_angle_deg = value,
@@ -244,10 +389,10 @@ impl Config {
             "dso_w_a" => self.dso_w_a = value,
             "dso_threshold" => self.dso_threshold = value,
             "dso_residual_factor" => self.dso_residual_factor = value,
-            "dso_min_frames" => self.dso_min_frames = int::<u16>(value)?,
-            _ => return Err(Error::InvalidConfig),
+            "dso_min_frames" => self.dso_min_frames = int::<u16>("dso_min_frames", value)?,
+            _ => return Err(ConfigError::UnknownName),
         }
-        self.validate()
+        Ok(())
     }
 
     /// Names of the numeric fields [`Config::set`] accepts.
@@ -292,50 +437,87 @@ impl Config {
         "dso_residual_factor",
         "dso_min_frames",
     ];
-    /// Check that every value is usable.
-    pub fn validate(&self) -> Result<(), Error> {
-        let ok = GRID_CELL_SIZES.contains(&self.grid_cell_px)
-            && self.klt_top_level <= 3
-            && self.klt_iterations > 0
-            && self.max_features >= 8
-            && self.max_features as usize <= crate::capacity::MAX_FEATURES
-            && self.max_keyframes >= 2
-            && self.max_keyframes as usize <= crate::capacity::MAX_KEYFRAMES
-            && self.huber_px > 0.0
-            && self.outlier_px > 0.0
-            && self.seed_px_noise > 0.0
-            && self.seed_convergence_ratio > 0.0
-            && self.init_min_features >= 8
-            && [
-                self.huber_px,
-                self.outlier_px,
-                self.init_min_parallax_deg,
-                self.init_min_disparity_px,
-                self.two_view_min_disparity_px,
-                self.structure_min_parallax_deg,
-                self.seed_px_noise,
-                self.seed_convergence_ratio,
-                self.seed_max_rel_sigma,
-                self.seed_epipolar_px,
-                self.svo_min_disparity_px,
-                self.svo_min_dist_frac,
-                self.svo_min_angle_deg,
-                self.dso_w_t,
-                self.dso_w_rt,
-                self.dso_w_a,
-                self.dso_threshold,
-                self.dso_residual_factor,
-            ]
-            .iter()
-            .all(|v| v.is_finite())
-            && self.klt_max_residual.is_finite()
-            && self.klt_anchor_px.is_finite()
-            && self.min_image_std.is_finite();
-        if ok {
-            Ok(())
-        } else {
-            Err(Error::InvalidConfig)
+    /// Check that every value is usable; the error names the first field
+    /// that is not, its value and what it accepts.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        use crate::capacity::{MAX_FEATURES, MAX_KEYFRAMES};
+        check(
+            GRID_CELL_SIZES.contains(&self.grid_cell_px),
+            "grid_cell_px",
+            self.grid_cell_px.into(),
+            Allowed::GridCellSize,
+        )?;
+        let int = |ok: bool, field, value: u16, min: u32, max: u32| {
+            check(ok, field, value.into(), Allowed::Integer { min, max })
+        };
+        int(
+            self.klt_top_level <= 3,
+            "klt_top_level",
+            self.klt_top_level.into(),
+            0,
+            3,
+        )?;
+        int(
+            self.klt_iterations > 0,
+            "klt_iterations",
+            self.klt_iterations.into(),
+            1,
+            u8::MAX.into(),
+        )?;
+        int(
+            self.max_features >= 8 && self.max_features as usize <= MAX_FEATURES,
+            "max_features",
+            self.max_features,
+            8,
+            MAX_FEATURES as u32,
+        )?;
+        int(
+            self.max_keyframes >= 2 && self.max_keyframes as usize <= MAX_KEYFRAMES,
+            "max_keyframes",
+            self.max_keyframes,
+            2,
+            MAX_KEYFRAMES as u32,
+        )?;
+        for (field, v) in [
+            ("huber_px", self.huber_px),
+            ("outlier_px", self.outlier_px),
+            ("seed_px_noise", self.seed_px_noise),
+            ("seed_convergence_ratio", self.seed_convergence_ratio),
+        ] {
+            check(v > 0.0 && v.is_finite(), field, v, Allowed::Positive)?;
         }
+        int(
+            self.init_min_features >= 8,
+            "init_min_features",
+            self.init_min_features,
+            8,
+            u16::MAX.into(),
+        )?;
+        for (field, v) in [
+            ("init_min_parallax_deg", self.init_min_parallax_deg),
+            ("init_min_disparity_px", self.init_min_disparity_px),
+            ("two_view_min_disparity_px", self.two_view_min_disparity_px),
+            (
+                "structure_min_parallax_deg",
+                self.structure_min_parallax_deg,
+            ),
+            ("seed_max_rel_sigma", self.seed_max_rel_sigma),
+            ("seed_epipolar_px", self.seed_epipolar_px),
+            ("svo_min_disparity_px", self.svo_min_disparity_px),
+            ("svo_min_dist_frac", self.svo_min_dist_frac),
+            ("svo_min_angle_deg", self.svo_min_angle_deg),
+            ("dso_w_t", self.dso_w_t),
+            ("dso_w_rt", self.dso_w_rt),
+            ("dso_w_a", self.dso_w_a),
+            ("dso_threshold", self.dso_threshold),
+            ("dso_residual_factor", self.dso_residual_factor),
+            ("klt_max_residual", self.klt_max_residual.into()),
+            ("klt_anchor_px", self.klt_anchor_px.into()),
+            ("min_image_std", self.min_image_std.into()),
+        ] {
+            check(v.is_finite(), field, v, Allowed::Finite)?;
+        }
+        Ok(())
     }
 }
 
@@ -353,7 +535,7 @@ mod tests {
         assert!(c.set("min_tracked", -1.0).is_err());
         assert!(c.set("min_tracked", 1.5).is_err());
         assert!(c.set("grid_cell_px", 21.0).is_err());
-        assert!(c.set("no_such_field", 1.0).is_err());
+        assert_eq!(c.set("no_such_field", 1.0), Err(ConfigError::UnknownName));
         for f in Config::FIELDS {
             let mut d = Config::default();
             assert!(
@@ -361,5 +543,53 @@ mod tests {
                 "{f}"
             );
         }
+    }
+
+    /// The error says which field, the value given and what is allowed, so
+    /// a command line can tell `min_tracked=-5` from `grid_cell_px=31`.
+    #[test]
+    fn refused_values_carry_field_value_and_allowed_range() {
+        extern crate std;
+        use std::string::ToString;
+        let mut c = Config::default();
+        let e = c.set("min_tracked", -5.0).unwrap_err();
+        assert_eq!(
+            e,
+            ConfigError::OutOfRange {
+                field: "min_tracked",
+                value: -5.0,
+                allowed: Allowed::Integer { min: 0, max: 65535 }
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "min_tracked = -5: must be a whole number in 0..=65535"
+        );
+        let e = c.set("grid_cell_px", 31.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "grid_cell_px = 31: must be one of the grid cell sizes 20, 25, 30, 35, 40"
+        );
+        // range checks of validate report the value given
+        assert_eq!(
+            c.set("max_features", 5.0).unwrap_err().to_string(),
+            "max_features = 5: must be a whole number in 8..=400"
+        );
+        assert_eq!(
+            c.set("klt_max_residual", 1e300).unwrap_err().to_string(),
+            "klt_max_residual = 1e300: must be a finite number"
+        );
+        assert_eq!(
+            c.set("huber_px", 0.0).unwrap_err().to_string(),
+            "huber_px = 0: must be a finite number above 0"
+        );
+        assert_eq!(
+            c.set("klt_top_level", 4.0).unwrap_err().to_string(),
+            "klt_top_level = 4: must be a whole number in 0..=3"
+        );
+        // refused values leave the configuration as it was
+        assert_eq!(c, Config::default());
+        // and the VO's own error stays the one it was
+        assert_eq!(Error::from(e), Error::InvalidConfig);
     }
 }

@@ -63,7 +63,7 @@ pub mod vo;
 pub mod testscene;
 
 pub use camera::{Camera, Distortion};
-pub use config::{Config, InitMode, KeyframeHeuristic};
+pub use config::{Allowed, Config, ConfigError, InitMode, KeyframeHeuristic};
 pub use decision::{Decisions, GRID_CELL_SIZES};
 pub use error::Error;
 pub use geometry::{Se3, Sim3, So3, Vec2, Vec3};

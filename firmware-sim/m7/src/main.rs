@@ -220,7 +220,7 @@ fn run() -> Result<(), Error> {
                 let v: f64 = value
                     .parse()
                     .map_err(|_| Error::Vo(vo_core::Error::InvalidConfig))?;
-                config.set(name, v)?;
+                config.set(name, v).map_err(vo_core::Error::from)?;
                 hprintln!("config: {} = {}", name, v);
             }
             None => telemetry = Some(arg),

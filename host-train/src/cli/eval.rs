@@ -120,11 +120,29 @@ fn load_file(path: &Path, format: TrajectoryFormat, times: Option<&Path>) -> Res
     Ok(t)
 }
 
+/// An association or alignment error named after what it is about
+/// (`inputs`, e.g. the two trajectory files); other errors name their file
+/// already.
+pub(crate) fn about(e: Error, inputs: impl FnOnce() -> String) -> Error {
+    match e {
+        e @ (Error::DegenerateAlignment(_)
+        | Error::Geometry(_)
+        | Error::TooFewAssociations { .. }) => e.about(inputs()),
+        e => e,
+    }
+}
+
+/// The two trajectory files of `eval` and `plot`.
+pub(crate) fn pair(gt: &Path, est: &Path) -> String {
+    format!("{} (--gt) and {} (--est)", gt.display(), est.display())
+}
+
 /// Evaluate, print the table, write JSON if asked.
 pub fn run(args: &EvalArgs) -> Result<EvalReport> {
     let gt = load_ground_truth(&args.gt, args.format, args.gt_times.as_deref())?;
     let est = load_estimate(&args.est, args.format, args.est_times.as_deref())?;
-    let report = evaluate(&gt, &est, &args.config())?;
+    let report =
+        evaluate(&gt, &est, &args.config()).map_err(|e| about(e, || pair(&args.gt, &args.est)))?;
     println!("{}", report.table());
     if let Some(stats) = &args.stats {
         match first_failure(stats)? {

@@ -104,7 +104,7 @@ pub fn training_items(
 struct GridReport<'a> {
     policy: &'a str,
     init: &'a str,
-    base_overrides: &'a [String],
+    base_overrides: &'a [crate::run_config::Override],
     sequences: Vec<&'a str>,
     frames: usize,
     grid: &'a [String],
@@ -170,7 +170,7 @@ pub fn run(args: &GridSearchArgs) -> Result<()> {
         result.ranked.len(),
         args.policy,
         args.init,
-        set.join(" "),
+        crate::run_config::joined(&set),
         names.join(" "),
         args.frames,
         best.score.completed,
@@ -180,11 +180,9 @@ pub fn run(args: &GridSearchArgs) -> Result<()> {
     );
     let mut toml = best.toml(&header);
     // the base overrides belong to the configuration too (grid values win)
-    for kv in &set {
-        if let Some((k, v)) = kv.split_once('=') {
-            if !best.values.iter().any(|(n, _)| n == k) {
-                toml += &format!("{k} = {v}\n");
-            }
+    for o in &set {
+        if !best.values.iter().any(|(n, _)| *n == o.name) {
+            toml += &format!("{} = {}\n", o.name, o.value);
         }
     }
     write(&args.out.join("best.toml"), &toml)?;

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::eval::{load_estimate, load_ground_truth};
+use super::eval::{about, load_estimate, load_ground_truth, pair};
 use crate::error::Result;
 use crate::eval::{Alignment, DEFAULT_MAX_DIFF};
 use crate::plot::plot_pair;
@@ -48,7 +48,8 @@ pub fn run(args: &PlotArgs) -> Result<()> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    plot_pair(&gt, &est, args.max_diff, args.align, &args.out, &title)?;
+    plot_pair(&gt, &est, args.max_diff, args.align, &args.out, &title)
+        .map_err(|e| about(e, || pair(&args.gt, &args.est)))?;
     println!("wrote {}", args.out.display());
     Ok(())
 }

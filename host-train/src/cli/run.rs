@@ -12,7 +12,7 @@ use crate::agent_policy::PolicyChoice;
 use crate::dataset::{Format, Sequence};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
-use crate::run_config::{config_and_choice, overrides, policy_label};
+use crate::run_config::{config_and_choice, joined, overrides, policy_label, Override};
 use crate::runner::{causes_line, run_vo, DecisionPolicy};
 use crate::suite_eval::{markdown_table, run_all, Item, SequenceResult, Summary};
 use crate::synth::suites::Suite;
@@ -90,6 +90,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
              give --init own for the VO's own two-view initialisation",
             dataset.display()
         )),
+        // the VO refused the sequence (camera, image size, configuration)
+        e @ Error::Geometry(_) => e.about(format!("{} (--dataset)", dataset.display())),
         e => e,
     })?;
     out.trajectory.write_tum(&args.out)?;
@@ -139,7 +141,16 @@ pub fn run(args: &RunArgs) -> Result<()> {
             &seq.ground_truth_trajectory(),
             &out.trajectory,
             &EvalConfig::default(),
-        )?;
+        )
+        .map_err(|e| {
+            super::eval::about(e, || {
+                format!(
+                    "the trajectory of {} (--dataset, written under {}) against its ground truth",
+                    dataset.display(),
+                    args.out.display()
+                )
+            })
+        })?;
         println!("{}", report.table());
         match out.first_failure() {
             None => println!("no tracking failure"),
@@ -179,7 +190,7 @@ struct PolicyResults {
 struct SuiteReport<'a> {
     suite: &'a str,
     init: &'a str,
-    overrides: &'a [String],
+    overrides: &'a [Override],
     max_frames: Option<usize>,
     jobs: usize,
     policies: Vec<PolicyResults>,
@@ -200,7 +211,7 @@ pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
 }
 
 /// `rlvo run --suite NAME`: every sequence of the suite, for each policy.
-fn run_suite(args: &RunArgs, set: &[String]) -> Result<()> {
+fn run_suite(args: &RunArgs, set: &[Override]) -> Result<()> {
     let name = args
         .suite
         .as_deref()
@@ -322,7 +333,7 @@ fn suite_markdown(r: &SuiteReport) -> String {
         if r.overrides.is_empty() {
             String::new()
         } else {
-            format!(", overrides {}", r.overrides.join(" "))
+            format!(", overrides {}", joined(r.overrides))
         }
     );
     if r.policies.len() > 1 {

@@ -86,12 +86,21 @@ fn frame_range(file: &Path, len: usize, first: usize, last: usize, what: &str) -
 }
 
 pub(super) fn open(path: &Path) -> Result<Sequence> {
-    let [fx, fy, cx, cy] = read_calib_p0(&path.join("calib.txt"))?;
+    let calib = path.join("calib.txt");
+    let [fx, fy, cx, cy] = read_calib_p0(&calib)?;
     let image_dir = path.join("image_0");
     let images = sorted_images(&image_dir, "png")?;
     let (first, last) = frame_numbers(&image_dir, &images)?;
     let (w, h) = common_image_size(&images)?;
     let camera = Camera::pinhole(w, h, fx, fy, cx, cy);
+    // blame the calibration file, not the sequence (the same check runs
+    // again for every format in `Sequence::from_parts`)
+    if let Some(reason) = firmware_sim::replay::camera_fault(&camera) {
+        return Err(Error::InvalidCamera {
+            path: calib,
+            msg: format!("P0: {reason} (fx {fx}, fy {fy}, cx {cx}, cy {cy})"),
+        });
+    }
     let times_path = path.join("times.txt");
     let stamps = read_times(&times_path)?;
     frame_range(&times_path, stamps.len(), first, last, "time")?;

@@ -780,7 +780,7 @@ fn euroc_coefficients_without_distortion_model_are_an_error() {
 }
 
 #[test]
-fn absurd_calibration_is_an_error_naming_the_directory() {
+fn absurd_calibration_is_an_error_naming_the_calibration_file() {
     let dir = TempDir::new("ds_kitti_fx");
     let seq_dir = kitti_fixture(dir.path());
     write(
@@ -791,5 +791,9 @@ fn absurd_calibration_is_an_error_naming_the_directory() {
     assert!(matches!(e, Error::InvalidCamera { .. }), "{e:?}");
     let msg = e.to_string();
     assert!(msg.contains("05") && msg.contains("focal length"), "{msg}");
+    assert!(
+        msg.contains("calib.txt: invalid camera: P0: focal length"),
+        "{msg}"
+    );
     assert!(!msg.contains("invalid camera parameters: invalid camera parameters"));
 }

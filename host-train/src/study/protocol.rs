@@ -10,7 +10,7 @@
 use serde::Serialize;
 use vo_core::{Stage, GRID_CELL_SIZES};
 
-use crate::eval::{evaluate, EvalConfig};
+use crate::eval::ate_rmse;
 use crate::runner::FrameRow;
 use crate::trajectory::Trajectory;
 
@@ -32,17 +32,6 @@ pub fn prefix(estimate: &Trajectory, stamps: &[f64], frames: usize) -> Trajector
     }
 }
 
-/// Sim3-aligned ATE RMSE (m) of `estimate` against `ground_truth`; `None`
-/// below 3 associated poses (no alignment possible).
-pub fn ate(ground_truth: &Trajectory, estimate: &Trajectory) -> Option<f64> {
-    if estimate.len() < 3 {
-        return None;
-    }
-    evaluate(ground_truth, estimate, &EvalConfig::default())
-        .ok()
-        .map(|r| r.ate.rmse)
-}
-
 /// ATE of `estimate` on the first `frames` frames.
 pub fn prefix_ate(
     ground_truth: &Trajectory,
@@ -50,7 +39,7 @@ pub fn prefix_ate(
     stamps: &[f64],
     frames: usize,
 ) -> Option<f64> {
-    ate(ground_truth, &prefix(estimate, stamps, frames))
+    ate_rmse(ground_truth, &prefix(estimate, stamps, frames))
 }
 
 /// The decisions at the agent steps of a run (tracking now and before: the

@@ -62,8 +62,14 @@ impl VoTrainConfig {
     pub fn vo_config(&self) -> std::result::Result<vo_core::Config, String> {
         let mut c = vo_core::Config::default();
         for (k, v) in &self.config {
-            c.set(k, *v)
-                .map_err(|_| format!("vo.config: {k} = {v}: unknown name or bad value"))?;
+            c.set(k, *v).map_err(|e| match e {
+                vo_core::ConfigError::UnknownName => {
+                    format!("vo.config: {k} = {v}: unknown VO configuration name")
+                }
+                vo_core::ConfigError::OutOfRange { allowed, .. } => {
+                    format!("vo.config: {k} = {v}: must be {allowed}")
+                }
+            })?;
         }
         Ok(c)
     }
@@ -291,12 +297,18 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("grid_size"), "{e}");
-        // 21 px is not one of the grid sizes
-        assert!(TrainConfig::parse(
+        // 21 px is not one of the grid sizes: the error says which are
+        let e = TrainConfig::parse(
             &format!("{base}[vo.config]\ngrid_cell_px = 21\n"),
-            Path::new("t.toml")
+            Path::new("t.toml"),
         )
-        .is_err());
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("t.toml")
+                && e.contains("grid_cell_px = 21: must be one of the grid cell sizes 20, 25"),
+            "{e}"
+        );
     }
 
     #[test]
