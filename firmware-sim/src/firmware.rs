@@ -9,9 +9,11 @@
 //! keyframe insertion, as the heuristics do.
 //!
 //! All memory is borrowed from the caller and sized at compile time: the
-//! VO's pyramid storage ([`STORAGE_BYTES`]), the model, one frame buffer
-//! ([`FRAME_BUF_BYTES`]). The host puts them on the heap once at start-up,
-//! the Cortex-M7 image in `static`s.
+//! VO and its pyramid storage ([`STORAGE_BYTES`]), the model. There is no
+//! frame buffer: each frame's pixels are read straight into the VO's next
+//! pyramid ([`Vo::next_frame_mut`], as a camera's DMA would write them), the
+//! rest of the record through a few bytes of stack. The host puts the
+//! memory on the heap once at start-up, the Cortex-M7 image in `static`s.
 //!
 //! The policy is any [`agent_core::Policy`]: the folded f32 network
 //! ([`FoldedF32`], from an f32 blob), the int8 one ([`ModelInt8`], from an
@@ -20,13 +22,18 @@
 //! `host_train::agent_policy::AgentPolicy`, so the loop and `rlvo run
 //! --policy BLOB` decide bit for bit alike.
 
+use core::mem::MaybeUninit;
+
 use agent_core::{
-    Action, FoldedF32, ModelF32, ModelInt8, Observation, Policy, Quantisation, Scratch,
+    Action, FoldedF32, FrameStep, ModelF32, ModelInt8, Observation, Policy, Quantisation, Scratch,
 };
-use vo_core::{Camera, Config, Decisions, ImageView, Stage, Vo};
+use vo_core::report::FrameReport;
+use vo_core::{Camera, Config, Decisions, Stage, Vo};
 
 use crate::error::Error;
-use crate::replay::{ByteSource, Frame, ReplayReader, FRAME_PAYLOAD_OVERHEAD, RECORD_OVERHEAD};
+use crate::replay::{
+    ByteSource, Frame, FrameHead, ReplayReader, FRAME_PAYLOAD_OVERHEAD, RECORD_OVERHEAD,
+};
 use crate::telemetry::{Telemetry, TelemetrySink, TELEMETRY_MAX};
 
 /// Widest frame the firmware is built for.
@@ -37,8 +44,10 @@ pub const MAX_HEIGHT: usize = 240;
 pub const MAX_FRAME_PIXELS: usize = MAX_WIDTH * MAX_HEIGHT;
 /// Bytes of the VO's image storage (two pyramids of the largest frame).
 pub const STORAGE_BYTES: usize = vo_core::storage_bytes(MAX_WIDTH, MAX_HEIGHT);
-/// Bytes of the frame buffer: one replay record of the largest frame.
-pub const FRAME_BUF_BYTES: usize = MAX_FRAME_PIXELS + FRAME_PAYLOAD_OVERHEAD + RECORD_OVERHEAD;
+/// Largest replay record the loop accepts: one frame of the largest size
+/// (a reader with a frame buffer would need this many bytes; the loop reads
+/// the pixels into the VO's pyramid storage instead).
+pub const FRAME_RECORD_MAX: usize = MAX_FRAME_PIXELS + FRAME_PAYLOAD_OVERHEAD + RECORD_OVERHEAD;
 
 /// The weight storage of a blob, from its header.
 pub fn blob_quantisation(blob: &[u8]) -> Result<Quantisation, Error> {
@@ -167,105 +176,102 @@ impl Totals {
     }
 }
 
-/// The onboard state: the VO (with borrowed pyramid storage), the policy
-/// and the observation buffer.
-pub struct Firmware<'a, P: Policy> {
-    vo: Vo<&'a mut [u8]>,
-    policy: &'a P,
-    obs: Observation,
-    scratch: Scratch,
+/// Bytes of the VO's state without its pyramid storage (the `Vo` the loop
+/// drives; a `static` on the firmware).
+pub const VO_STATE_BYTES: usize = core::mem::size_of::<Vo<&'static mut [u8]>>();
+
+/// Bytes of the policy's working memory (observation and forward-pass
+/// scratch): on the stack during a decision only, never while the VO
+/// tracks, so it adds nothing to the loop's peak stack as long as the
+/// forward pass is not the deepest part of the frame.
+pub const POLICY_STACK_BYTES: usize =
+    core::mem::size_of::<Observation>() + core::mem::size_of::<Scratch>();
+
+/// Check `camera` against the frame size the firmware is built for (at
+/// most [`MAX_WIDTH`] x [`MAX_HEIGHT`]).
+pub fn check_camera(camera: &Camera) -> Result<(), Error> {
+    let pixels = camera.width.saturating_mul(camera.height);
+    if camera.width as usize > MAX_WIDTH
+        || camera.height as usize > MAX_HEIGHT
+        || pixels as usize > MAX_FRAME_PIXELS
+    {
+        return Err(Error::FrameSize {
+            frame: 0,
+            expected: MAX_FRAME_PIXELS as u32,
+            found: pixels,
+        });
+    }
+    Ok(())
 }
 
-impl<'a, P: Policy> Firmware<'a, P> {
-    /// Set up for `camera` (at most [`MAX_WIDTH`] x [`MAX_HEIGHT`]) with the
-    /// VO `config`; `storage` needs `vo_core::storage_bytes` of the camera.
-    pub fn new(
-        camera: Camera,
-        config: Config,
-        storage: &'a mut [u8],
-        policy: &'a P,
-    ) -> Result<Self, Error> {
-        let pixels = camera.width.saturating_mul(camera.height);
-        if camera.width as usize > MAX_WIDTH
-            || camera.height as usize > MAX_HEIGHT
-            || pixels as usize > MAX_FRAME_PIXELS
-        {
-            return Err(Error::FrameSize {
-                frame: 0,
-                expected: MAX_FRAME_PIXELS as u32,
-                found: pixels,
-            });
-        }
-        Ok(Self {
-            vo: Vo::new(camera, config, storage)?,
-            policy,
-            obs: Observation::default(),
-            scratch: Scratch::new(),
-        })
-    }
+/// The loop's VO for `camera` with the VO `config`, built in `slot` (a
+/// `static` on the firmware, so the state never sits in a stack frame);
+/// `storage` needs `vo_core::storage_bytes` of the camera.
+pub fn init_vo<'v, 's>(
+    slot: &'v mut MaybeUninit<Vo<&'s mut [u8]>>,
+    camera: Camera,
+    config: Config,
+    storage: &'s mut [u8],
+) -> Result<&'v mut Vo<&'s mut [u8]>, Error> {
+    check_camera(&camera)?;
+    Ok(Vo::init_in(slot, camera, config, storage)?)
+}
 
-    /// [`Firmware::new`] written straight into `slot` (a `static` on the
-    /// firmware), so the state never sits in a caller's stack frame.
-    pub fn init_in<'s>(
-        slot: &'s mut core::mem::MaybeUninit<Self>,
-        camera: Camera,
-        config: Config,
-        storage: &'a mut [u8],
-        policy: &'a P,
-    ) -> Result<&'s mut Self, Error> {
-        Ok(slot.write(Self::new(camera, config, storage, policy)?))
-    }
+/// The onboard loop: the VO (with borrowed pyramid storage) and the policy,
+/// driven frame by frame through [`FrameStep`].
+pub struct Firmware<'a, 's, P: Policy> {
+    vo: &'a mut Vo<&'s mut [u8]>,
+    policy: &'a P,
+}
 
-    /// Bytes of this state (the VO without its storage, the observation,
-    /// the policy's working memory).
-    pub const STATE_BYTES: usize = core::mem::size_of::<Self>();
+impl<'a, 's, P: Policy> Firmware<'a, 's, P> {
+    /// The loop over `vo` (from [`init_vo`], or any VO of a camera that
+    /// passes [`check_camera`]) steered by `policy`.
+    pub fn new(vo: &'a mut Vo<&'s mut [u8]>, policy: &'a P) -> Self {
+        Self { vo, policy }
+    }
 
     /// The VO.
-    pub fn vo(&self) -> &Vo<&'a mut [u8]> {
-        &self.vo
+    pub fn vo(&self) -> &Vo<&'s mut [u8]> {
+        self.vo
     }
 
-    /// Process one frame.
+    /// Process one frame: its pixels are copied into the VO's next pyramid
+    /// ([`Vo::next_frame_mut`]), then [`Firmware::step_in_place`].
     pub fn step<C: Clock>(
         &mut self,
         frame: &Frame<'_>,
         clock: &mut C,
     ) -> Result<FrameResult, Error> {
+        let dst = self.vo.next_frame_mut()?;
+        if dst.len() != frame.pixels.len() {
+            return Err(Error::Vo(vo_core::Error::ImageSizeMismatch));
+        }
+        dst.copy_from_slice(frame.pixels);
+        self.step_in_place(&frame.head(), clock)
+    }
+
+    /// Process the frame whose pixels are already in the VO
+    /// ([`Vo::next_frame_mut`]; the rest of its record is `head`).
+    pub fn step_in_place<C: Clock>(
+        &mut self,
+        head: &FrameHead,
+        clock: &mut C,
+    ) -> Result<FrameResult, Error> {
         // Track the frame, let the agent decide on it (an agent step: the
         // VO tracks now and did at the previous frame), finish the frame.
-        let t0 = clock.ticks();
-        let cam = self.vo.camera();
-        let image = ImageView::new(frame.pixels, cam.width as usize, cam.height as usize)?;
-        let gt = frame.gt_se3();
-        self.vo.track(image, frame.timestamp, gt.as_ref())?;
-        let t1 = clock.ticks();
-        let mut action = None;
-        let mut decisions = Decisions::HEURISTIC;
-        let mut forward_ticks = 0;
-        if self.vo.awaiting_decision() {
-            let report = self.vo.report();
-            self.obs.stats = report.map_stats;
-            self.obs.keypoints.clear();
-            // same capacity (180) on both sides; a larger report would be cut
-            for kp in report.keypoints.iter() {
-                if self.obs.keypoints.push(*kp).is_err() {
-                    break;
-                }
-            }
-            let f0 = clock.ticks();
-            let logits = self.policy.logits(&self.obs, &mut self.scratch);
-            forward_ticks = clock.ticks().saturating_sub(f0);
-            let a = Action::argmax(&logits);
-            decisions = a.decisions(self.policy.grid_table());
-            action = Some((a.keyframe as u8, a.grid as u8));
-        }
-        let t2 = clock.ticks();
-        let report = self.vo.decide(decisions)?;
-        let t3 = clock.ticks();
+        let gt = head.gt_se3();
+        let mut steps = FrameStep::new(clock);
+        let (decisions, action, forward_ticks) =
+            match steps.track_in_place(self.vo, head.timestamp, gt.as_ref())? {
+                Some(report) => decide_by_policy(self.policy, report, &mut steps),
+                None => (Decisions::HEURISTIC, None, 0),
+            };
+        let (report, ticks) = steps.finish(self.vo, decisions)?;
         Ok(FrameResult {
             telemetry: Telemetry {
-                frame: frame.index,
-                timestamp: frame.timestamp,
+                frame: head.index,
+                timestamp: head.timestamp,
                 stage: report.stage,
                 pose: report.pose.to_array7(),
                 keyframe: report.keyframe_inserted,
@@ -273,34 +279,88 @@ impl<'a, P: Policy> Firmware<'a, P> {
                 action,
                 tracked: report.tracked,
             },
-            vo_ticks: t1.saturating_sub(t0).saturating_add(t3.saturating_sub(t2)),
-            agent_ticks: t2.saturating_sub(t1),
-            track_ticks: t1.saturating_sub(t0),
+            vo_ticks: ticks.vo,
+            agent_ticks: ticks.policy,
+            track_ticks: ticks.track,
             forward_ticks,
-            finish_ticks: t3.saturating_sub(t2),
+            finish_ticks: ticks.finish,
         })
     }
 
-    /// Run the rest of `reader` through the loop: one frame at a time into
-    /// `frame_buf`, telemetry to `sink`, `on_frame` after each frame (the
-    /// per-frame report). Stops at the first error.
+    /// Run the rest of `reader` through the loop: each frame's pixels read
+    /// straight into the VO's pyramid storage (no frame buffer: on the part
+    /// the camera's DMA would write there), telemetry to `sink`, `on_frame`
+    /// after each frame (the per-frame report). Stops at the first error.
     pub fn run<S: ByteSource, C: Clock, T: TelemetrySink>(
         &mut self,
         reader: &mut ReplayReader<S>,
-        frame_buf: &mut [u8],
         clock: &mut C,
         sink: &mut T,
         mut on_frame: impl FnMut(&FrameResult),
     ) -> Result<Totals, Error> {
         let mut totals = Totals::default();
         let mut out = [0u8; TELEMETRY_MAX];
-        while let Some(frame) = reader.next_frame(frame_buf)? {
-            let r = self.step(&frame, clock)?;
+        loop {
+            let pixels = self.vo.next_frame_mut()?;
+            let Some(head) = reader.next_frame_in_place(pixels, FRAME_RECORD_MAX)? else {
+                break;
+            };
+            let r = self.step_in_place(&head, clock)?;
             sink.send(r.telemetry.encode(&mut out)?)?;
             totals.add(&r);
             on_frame(&r);
         }
         Ok(totals)
+    }
+}
+
+/// The policy's decisions on a tracked frame's report, the action taken
+/// (head indices) and the ticks of the forward pass alone. Not inlined: the
+/// observation and the scratch live in this frame only, so they are off
+/// the stack while the VO tracks (the deepest part of a frame).
+#[inline(never)]
+fn decide_by_policy<P: Policy, C: Clock>(
+    policy: &P,
+    report: &FrameReport,
+    steps: &mut FrameStep<C>,
+) -> (Decisions, Option<(u8, u8)>, u64) {
+    let mut obs: Observation = Observation {
+        stats: report.map_stats,
+        ..Observation::default()
+    };
+    // same capacity on both sides; a larger report would be cut
+    for kp in report.keypoints.iter() {
+        if obs.keypoints.push(*kp).is_err() {
+            break;
+        }
+    }
+    // a constant: zeroed in place (`Scratch::new()` as a call builds its
+    // arrays in temporaries first, 14 KB more stack)
+    let mut scratch: Scratch = const { Scratch::new() };
+    let f0 = steps.ticks();
+    let (a, decisions) = act(policy, &obs, &mut scratch);
+    let forward = steps.ticks().saturating_sub(f0);
+    (decisions, Some((a.keyframe as u8, a.grid as u8)), forward)
+}
+
+/// The forward pass and argmax, in a frame of its own (its locals are not
+/// added to the caller's, which holds the observation and the scratch).
+#[inline(never)]
+fn act<P: Policy>(policy: &P, obs: &Observation, scratch: &mut Scratch) -> (Action, Decisions) {
+    policy.act(obs, scratch)
+}
+
+/// The start of both per-frame report lines: what the frame gave (frame,
+/// time, stage, keyframe, grid, tracked count, who decided).
+fn write_frame_fields<W: core::fmt::Write>(w: &mut W, t: &Telemetry) -> core::fmt::Result {
+    write!(
+        w,
+        "frame {:4} t={:.3} stage={:?} kf={} grid={} tracked={} ",
+        t.frame, t.timestamp, t.stage, t.keyframe as u8, t.grid_cell_px, t.tracked
+    )?;
+    match t.action {
+        Some((k, g)) => write!(w, "decision=agent({k},{g})"),
+        None => write!(w, "decision=heuristic"),
     }
 }
 
@@ -310,22 +370,22 @@ pub fn write_frame_line<W: core::fmt::Write>(
     r: &FrameResult,
     ticks_per_us: u64,
 ) -> core::fmt::Result {
-    let t = &r.telemetry;
     let us = |ticks: u64| ticks / ticks_per_us.max(1);
-    write!(
-        w,
-        "frame {:4} t={:.3} stage={:?} kf={} grid={} tracked={} ",
-        t.frame, t.timestamp, t.stage, t.keyframe as u8, t.grid_cell_px, t.tracked
-    )?;
-    match t.action {
-        Some((k, g)) => write!(w, "decision=agent({k},{g})")?,
-        None => write!(w, "decision=heuristic")?,
-    }
+    write_frame_fields(w, &r.telemetry)?;
     write!(
         w,
         " vo_us={} agent_us={}",
         us(r.vo_ticks),
         us(r.agent_ticks)
+    )
+}
+
+/// The start of both totals lines: the frame counts.
+fn write_totals_counts<W: core::fmt::Write>(w: &mut W, t: &Totals) -> core::fmt::Result {
+    write!(
+        w,
+        "totals: frames={} tracking={} agent_steps={} keyframes={} lost={}",
+        t.frames, t.tracking, t.agent_steps, t.keyframes, t.lost
     )
 }
 
@@ -338,15 +398,10 @@ pub fn write_totals_line<W: core::fmt::Write>(
     let us = |ticks: u64| ticks / ticks_per_us.max(1);
     let n = u64::from(t.frames.max(1));
     let agent_n = u64::from(t.agent_steps.max(1));
+    write_totals_counts(w, t)?;
     write!(
         w,
-        "totals: frames={} tracking={} agent_steps={} keyframes={} lost={} \
-         vo_us_mean={} vo_us_max={} agent_us_mean={} agent_us_max={}",
-        t.frames,
-        t.tracking,
-        t.agent_steps,
-        t.keyframes,
-        t.lost,
+        " vo_us_mean={} vo_us_max={} agent_us_mean={} agent_us_max={}",
         us(t.vo_ticks) / n,
         us(t.vo_ticks_max),
         us(t.agent_ticks) / agent_n,
@@ -363,17 +418,8 @@ pub fn write_frame_line_insn<W: core::fmt::Write>(
     r: &FrameResult,
     insn_per_tick: u64,
 ) -> core::fmt::Result {
-    let t = &r.telemetry;
     let n = |ticks: u64| ticks.saturating_mul(insn_per_tick);
-    write!(
-        w,
-        "frame {:4} t={:.3} stage={:?} kf={} grid={} tracked={} ",
-        t.frame, t.timestamp, t.stage, t.keyframe as u8, t.grid_cell_px, t.tracked
-    )?;
-    match t.action {
-        Some((k, g)) => write!(w, "decision=agent({k},{g})")?,
-        None => write!(w, "decision=heuristic")?,
-    }
+    write_frame_fields(w, &r.telemetry)?;
     write!(
         w,
         " insn={} track_insn={} decide_insn={} forward_insn={} finish_insn={}",
@@ -395,16 +441,11 @@ pub fn write_totals_line_insn<W: core::fmt::Write>(
     let n = |ticks: u64| ticks.saturating_mul(insn_per_tick);
     let frames = u64::from(t.frames.max(1));
     let decisions = u64::from(t.agent_steps.max(1));
+    write_totals_counts(w, t)?;
     write!(
         w,
-        "totals: frames={} tracking={} agent_steps={} keyframes={} lost={} \
-         insn_mean={} insn_max={} track_insn_mean={} finish_insn_mean={} \
+        " insn_mean={} insn_max={} track_insn_mean={} finish_insn_mean={} \
          decide_insn_mean={} decide_insn_max={} forward_insn_mean={} forward_insn_max={}",
-        t.frames,
-        t.tracking,
-        t.agent_steps,
-        t.keyframes,
-        t.lost,
         n(t.vo_ticks.saturating_add(t.agent_ticks)) / frames,
         n(t.frame_ticks_max),
         n(t.track_ticks) / frames,
