@@ -31,9 +31,7 @@ use vo_core::report::FrameReport;
 use vo_core::{Camera, Config, Decisions, Stage, Vo};
 
 use crate::error::Error;
-use crate::replay::{
-    ByteSource, Frame, FrameHead, ReplayReader, FRAME_PAYLOAD_OVERHEAD, RECORD_OVERHEAD,
-};
+use crate::replay::{ByteSource, FrameHead, ReplayReader, FRAME_PAYLOAD_OVERHEAD, RECORD_OVERHEAD};
 use crate::telemetry::{Telemetry, TelemetrySink, TELEMETRY_MAX};
 
 /// Widest frame the firmware is built for.
@@ -234,21 +232,6 @@ impl<'a, 's, P: Policy> Firmware<'a, 's, P> {
     /// The VO.
     pub fn vo(&self) -> &Vo<&'s mut [u8]> {
         self.vo
-    }
-
-    /// Process one frame: its pixels are copied into the VO's next pyramid
-    /// ([`Vo::next_frame_mut`]), then [`Firmware::step_in_place`].
-    pub fn step<C: Clock>(
-        &mut self,
-        frame: &Frame<'_>,
-        clock: &mut C,
-    ) -> Result<FrameResult, Error> {
-        let dst = self.vo.next_frame_mut()?;
-        if dst.len() != frame.pixels.len() {
-            return Err(Error::Vo(vo_core::Error::ImageSizeMismatch));
-        }
-        dst.copy_from_slice(frame.pixels);
-        self.step_in_place(&frame.head(), clock)
     }
 
     /// Process the frame whose pixels are already in the VO
