@@ -69,6 +69,7 @@ impl<const K: usize> State<K> {
             f.track(prev, cur, pred, top, &klt, maxr, anchor).is_some()
         });
         self.init_frames += 1;
+        crate::trace!("frame {} init tracks {}", self.frame, self.features.len());
         if self.features.len() < self.cfg.init_min_features as usize
             || self.init_frames > self.cfg.init_max_frames as u32
         {
@@ -103,6 +104,15 @@ impl<const K: usize> State<K> {
             else {
                 return Ok(false);
             };
+            crate::trace!(
+                "frame {} init: tracks {} ok {} wide {} disparity {:.1} baseline {:.3}",
+                self.frame,
+                n,
+                n_ok,
+                n_wide,
+                disparity,
+                (gt0.inverse() * *gt).translation.norm()
+            );
             if n_wide < min_features && disparity < self.cfg.init_min_disparity_px {
                 return Ok(false);
             }
