@@ -231,7 +231,12 @@ where
             .par_iter()
             .map(|it| {
                 let mut p = policy.clone();
-                let out = run_vo(&it.source, config, &mut p, max_frames, false)?;
+                // name the sequence when the VO refuses it
+                let out =
+                    run_vo(&it.source, config, &mut p, max_frames, false).map_err(|e| match e {
+                        e @ Error::Geometry(_) => e.about(format!("sequence {}", it.name)),
+                        e => e,
+                    })?;
                 bar.inc(1);
                 Ok((SequenceResult::of(&it.name, &it.ground_truth, &out), out))
             })

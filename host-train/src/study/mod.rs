@@ -455,7 +455,14 @@ fn evaluate_job(
             agent_steps: Vec::new(),
             decide_ns: 0,
         };
-        let out = run_vo(&frames, prepared.config, &mut rec, None, false)?;
+        // name the sequence and policy when the VO refuses them
+        let out = run_vo(&frames, prepared.config, &mut rec, None, false).map_err(|e| match e {
+            e @ Error::Geometry(_) => e.about(format!(
+                "sequence {} (policy {})",
+                job.name, prepared.spec.name
+            )),
+            e => e,
+        })?;
         let until = frames_until_failure(&out.rows);
         let usage = ActionUsage::of(&out.rows, &rec.agent_steps);
         runs.push(PolicyRun {
