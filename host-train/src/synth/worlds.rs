@@ -608,6 +608,20 @@ fn street(b: &mut Builder, path: &Path) -> f32 {
     if anchors.len() == 1 {
         anchors.push(anchors[0] + Vec3::x() * 0.5);
     }
+    // A forward camera sees tens of metres ahead: a street that ended at the
+    // last pose left the final frames looking at empty ground and sky, which
+    // no VO can track. The street goes on 64 m along the last heading.
+    if let [.., a, c] = anchors.as_slice() {
+        let (a, c) = (*a, *c);
+        let mut d = c - a;
+        d.z = 0.0;
+        if d.norm() > 1e-6 {
+            let d = d / d.norm();
+            for i in 1..=8 {
+                anchors.push(c + d * (step * f64::from(i)));
+            }
+        }
+    }
     let road = b.material(Concrete, Some((60.0, 160.0)));
     let side_kind = b.pick_kind(&[Concrete, Tiles, LowTexture], Concrete);
     let side = b.material(side_kind, Some((60.0, 200.0)));
