@@ -302,3 +302,33 @@ fn resume_with_missing_or_corrupt_metrics_is_refused() {
     assert_eq!(iterations_logged(&run), [0, 1, 2]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn version_1_checkpoint_is_refused_by_export_naming_the_file() {
+    // version 1 checkpoints (no checksum) used to load and export unverified
+    let dir = scratch("ckptv1");
+    let path = dir.join("old.postcard");
+    let mut bytes = b"RLVOCKPT".to_vec();
+    bytes.extend_from_slice(&1u32.to_le_bytes());
+    bytes.extend_from_slice(&[0u8; 64]);
+    std::fs::write(&path, &bytes).unwrap();
+    let blob = dir.join("agent.postcard");
+    let (ok, err) = rlvo_in(
+        &dir,
+        &[
+            "export",
+            "--checkpoint",
+            path.to_str().unwrap(),
+            "--out",
+            blob.to_str().unwrap(),
+        ],
+    );
+    assert!(!ok, "{err}");
+    assert!(
+        err.contains("old.postcard") && err.contains("format version 1"),
+        "{err}"
+    );
+    assert!(err.contains("--overwrite"), "{err}");
+    assert!(!blob.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

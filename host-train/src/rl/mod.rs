@@ -9,8 +9,11 @@
 //!   [`metrics`] and their [`plot`]), feature `train`.
 //!
 //! Imports only go down that list (`env` <- `learn` <- `export` <-
-//! `session`); [`rng`] and [`plot`] are leaves every layer may use.
+//! `session`); [`rng`], [`plot`] and [`checkpoint_format`] (the
+//! checkpoint file's framing, always built so its checks are tested without
+//! burn) are leaves every layer may use.
 
+pub mod checkpoint_format;
 pub mod env;
 pub mod learn;
 pub mod plot;

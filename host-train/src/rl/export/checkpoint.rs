@@ -3,14 +3,13 @@
 //! directory, fsync, rename), so a crash or `kill -9` at any moment leaves
 //! either the previous or the new checkpoint, never a torn one.
 //!
-//! ```text
-//! file := MAGIC "RLVOCKPT" | version u32 LE (2) | body length u64 LE | body (postcard) | CRC-32(body) u32 LE
-//! ```
-//!
-//! The CRC is verified on load, so a damaged checkpoint is refused by
+//! The file's framing (signature, version, length, CRC-32) is in
+//! [`crate::rl::checkpoint_format`], built without the training stack; the
+//! body is the postcard encoding of [`Checkpoint`]. The CRC is verified on load, so a damaged checkpoint is refused by
 //! `--resume` and by `export` instead of training on or shipping flipped
 //! weights. Version 1 files (no length, no CRC; written before checksums)
-//! still load, unverified.
+//! are refused with an error naming the file and the fix: their weights
+//! cannot be verified, and a flipped bit would train on or ship silently.
 
 use std::fs;
 use std::path::Path;
@@ -19,14 +18,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::atomic_file::write_atomic;
 use crate::error::{Error, Result};
+use crate::rl::checkpoint_format;
 use crate::rl::learn::ppo::TrainerState;
-
-/// File signature.
-const MAGIC: &[u8; 8] = b"RLVOCKPT";
-/// Format version (bump on incompatible changes).
-const VERSION: u32 = 2;
-/// The version without length and checksum, still read.
-const VERSION_UNCHECKED: u32 = 1;
 
 /// What a checkpoint file holds.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -44,66 +37,25 @@ impl Checkpoint {
             path: path.to_path_buf(),
             msg: format!("encoding: {e}"),
         })?;
-        let mut bytes = Vec::with_capacity(body.len() + 24);
-        bytes.extend_from_slice(MAGIC);
-        bytes.extend_from_slice(&VERSION.to_le_bytes());
-        bytes.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        bytes.extend_from_slice(&body);
-        bytes.extend_from_slice(&agent_core::crc32(&body).to_le_bytes());
-        write_atomic(path, &bytes)
+        write_atomic(path, &checkpoint_format::frame(&body))
     }
 
     /// Read a checkpoint written by [`Checkpoint::save`], verifying its
-    /// length and checksum.
+    /// length and checksum; a version 1 file (no checksum) is an error
+    /// ([`checkpoint_format::body`]).
     pub fn load(path: &Path) -> Result<Checkpoint> {
         let bytes = fs::read(path).map_err(|e| Error::io(path, e))?;
-        let bad = |msg: String| Error::Checkpoint {
-            path: path.to_path_buf(),
-            msg,
-        };
-        if bytes.len() < 12 || &bytes[..8] != MAGIC {
-            return Err(bad("not an rlvo checkpoint (bad signature)".into()));
-        }
-        let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-        let body = match version {
-            VERSION => {
-                let len = bytes
-                    .get(12..20)
-                    .and_then(|b| b.try_into().ok())
-                    .map(u64::from_le_bytes)
-                    .ok_or_else(|| bad("truncated header".into()))?;
-                let end = usize::try_from(len)
-                    .ok()
-                    .and_then(|n| n.checked_add(20))
-                    .filter(|&end| end.checked_add(4) == Some(bytes.len()))
-                    .ok_or_else(|| {
-                        bad(format!(
-                            "length {len} does not match the file ({} bytes): truncated or \
-                             extended",
-                            bytes.len()
-                        ))
-                    })?;
-                let body = &bytes[20..end];
-                let stored = u32::from_le_bytes([
-                    bytes[end],
-                    bytes[end + 1],
-                    bytes[end + 2],
-                    bytes[end + 3],
-                ]);
-                if agent_core::crc32(body) != stored {
-                    return Err(bad(
-                        "checksum mismatch: the file is damaged (restore it or train again)".into(),
-                    ));
-                }
-                body
-            }
-            VERSION_UNCHECKED => &bytes[12..],
-            _ => return Err(bad(format!("format version {version}, expected {VERSION}"))),
-        };
+        let body = checkpoint_format::body(&bytes, path)?;
         let (checkpoint, rest) =
-            postcard::take_from_bytes(body).map_err(|e| bad(format!("decoding: {e}")))?;
-        if !rest.is_empty() && version == VERSION {
-            return Err(bad(format!("{} bytes after the checkpoint", rest.len())));
+            postcard::take_from_bytes(body).map_err(|e| Error::Checkpoint {
+                path: path.to_path_buf(),
+                msg: format!("decoding: {e}"),
+            })?;
+        if !rest.is_empty() {
+            return Err(Error::Checkpoint {
+                path: path.to_path_buf(),
+                msg: format!("{} bytes after the checkpoint", rest.len()),
+            });
         }
         Ok(checkpoint)
     }
