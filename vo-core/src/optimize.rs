@@ -325,81 +325,7 @@ mod tests {
         assert!(optimize_pose(&cam, &init, &pts[..2], &px[..2], 1.5, 3.0, 5).is_none());
     }
 
-    /// The dedicated 6-DoF loop the generic [`lm_pass`] replaced, kept
-    /// verbatim as the reference of the bit-identity test below.
-    fn reference_gauss_newton(
-        cam: &Camera,
-        t_c_w: &Se3,
-        points: &[Vec3],
-        pixels: &[Vec2],
-        huber_px: f64,
-        cut: f64,
-        iterations: u32,
-    ) -> Option<Se3> {
-        let mut t = *t_c_w;
-        let mut cost = pose_cost(cam, &t, points, pixels, huber_px, cut);
-        for _ in 0..iterations {
-            let mut h = [[0.0f64; 6]; 6];
-            let mut g = [0.0f64; 6];
-            let mut used = 0usize;
-            for (p, uv) in points.iter().zip(pixels.iter()) {
-                let pc = t.transform(p);
-                let Some((q, jp)) = cam.project_with_jacobian(&pc) else {
-                    continue;
-                };
-                let r = uv - q;
-                let rn = r.norm();
-                if rn > cut {
-                    continue;
-                }
-                let w = huber_weight(rn, huber_px);
-                for row in 0..2 {
-                    let (a, b, c) = (jp[(row, 0)], jp[(row, 1)], jp[(row, 2)]);
-                    let j = [
-                        -a,
-                        -b,
-                        -c,
-                        -(b * -pc.z + c * pc.y),
-                        -(a * pc.z + c * -pc.x),
-                        -(a * -pc.y + b * pc.x),
-                    ];
-                    accumulate(&mut h, &mut g, &j, r[row], w);
-                }
-                used += 1;
-            }
-            if used < 3 {
-                return None;
-            }
-            symmetrize(&mut h);
-            let neg_g = g.map(|v| -v);
-            let mut accepted = None;
-            let mut lambda = 1e-4;
-            for _ in 0..6 {
-                let mut hd = h;
-                for k in 0..6 {
-                    hd[k][k] *= 1.0 + lambda;
-                }
-                let dx = solve_spd(&hd, &neg_g)?;
-                let xi = Vec6::from_column_slice(&dx);
-                let cand = Se3::exp(&xi) * t;
-                let c_new = pose_cost(cam, &cand, points, pixels, huber_px, cut);
-                if c_new <= cost {
-                    accepted = Some((cand, c_new, xi));
-                    break;
-                }
-                lambda *= 10.0;
-            }
-            let Some((cand, c_new, xi)) = accepted else {
-                break;
-            };
-            t = cand;
-            cost = c_new;
-            if xi.norm_squared() < 1e-18 {
-                break;
-            }
-        }
-        t.is_finite().then_some(t)
-    }
+    const FORMER_SIX_DOF_LOOP: u64 = 0x10b7_159f_0af1_9e70;
 
     #[test]
     fn generic_loop_is_bit_identical_to_the_six_dof_loop() {
@@ -428,21 +354,33 @@ mod tests {
             ),
             truth,
         ];
-        let bits = |t: Option<Se3>| t.map(|t| t.to_array7().map(f64::to_bits));
+        // FNV-1a over the bits of the 12 results (None hashes as a marker)
+        let mut hash = 0xcbf2_9ce4_8422_2325u64;
+        let mut eat = |v: u64| {
+            for byte in v.to_le_bytes() {
+                hash = (hash ^ u64::from(byte)).wrapping_mul(0x0100_0000_01b3);
+            }
+        };
         let mut solved = 0;
         for start in starts.iter() {
             for (cut, iters) in [(f64::INFINITY, 10), (5.0, 10), (3.0, 2), (1.0, 30)] {
-                let a = lm_pass::<6, FullPose>(&cam, start, &pts, &px, 1.5, cut, iters);
-                let b = reference_gauss_newton(&cam, start, &pts, &px, 1.5, cut, iters);
-                solved += a.is_some() as usize;
-                assert_eq!(bits(a), bits(b));
+                match lm_pass::<6, FullPose>(&cam, start, &pts, &px, 1.5, cut, iters) {
+                    Some(t) => {
+                        solved += 1;
+                        t.to_array7().iter().for_each(|v| eat(v.to_bits()));
+                    }
+                    None => eat(u64::MAX),
+                }
             }
         }
         // not vacuous: at least every start with the wide cuts converges
         assert!(solved >= 6, "{solved}");
-        // degenerate input: both give up
+        // the fingerprint of the former dedicated 6-DoF loop on the same
+        // 12 cases (recorded when the loops were merged; a change of the
+        // full-pose results shows here)
+        assert_eq!(hash, FORMER_SIX_DOF_LOOP, "{hash:#018x}");
+        // degenerate input: gives up
         assert!(lm_pass::<6, FullPose>(&cam, &truth, &pts[..2], &px[..2], 1.5, 5.0, 5).is_none());
-        assert!(reference_gauss_newton(&cam, &truth, &pts[..2], &px[..2], 1.5, 5.0, 5).is_none());
     }
 
     #[test]
