@@ -417,12 +417,10 @@ impl<S: ByteSource> ReplayReader<S> {
         self.header.camera.camera()
     }
 
-    /// The next frame, decoded into `buf` (at least
-    /// [`ReplayHeader::frame_record_capacity`] bytes for any frame to fit);
-    /// `Ok(None)` after the header's frame count, once: data after the last
-    /// frame is an [`Error::TrailingBytes`] then. Each frame is checked with
-    /// [`Frame::check`].
-    pub fn next_frame<'b>(&mut self, buf: &'b mut [u8]) -> Result<Option<Frame<'b>>, Error> {
+    /// Where the next record starts: `(frame index, record number, pixels
+    /// expected)`, or `None` once the header's frame count is read (then,
+    /// once, data after the last frame is an [`Error::TrailingBytes`]).
+    fn next_record(&mut self) -> Result<Option<(u32, u32, u32)>, Error> {
         if self.done {
             return Ok(None);
         }
@@ -436,8 +434,22 @@ impl<S: ByteSource> ReplayReader<S> {
             return Ok(None);
         }
         let index = self.next;
-        let record = index.saturating_add(1);
-        let expected = self.header.frame_pixels();
+        Ok(Some((
+            index,
+            index.saturating_add(1),
+            self.header.frame_pixels(),
+        )))
+    }
+
+    /// The next frame, decoded into `buf` (at least
+    /// [`ReplayHeader::frame_record_capacity`] bytes for any frame to fit);
+    /// `Ok(None)` after the header's frame count, once: data after the last
+    /// frame is an [`Error::TrailingBytes`] then. Each frame is checked with
+    /// [`Frame::check`].
+    pub fn next_frame<'b>(&mut self, buf: &'b mut [u8]) -> Result<Option<Frame<'b>>, Error> {
+        let Some((index, record, expected)) = self.next_record()? else {
+            return Ok(None);
+        };
         // any failure leaves the stream mid-record: poison the reader so it
         // stops for good instead of misparsing what follows
         self.done = true;
@@ -478,21 +490,9 @@ impl<S: ByteSource> ReplayReader<S> {
         pixels: &mut [u8],
         capacity: usize,
     ) -> Result<Option<FrameHead>, Error> {
-        if self.done {
+        let Some((index, record, expected)) = self.next_record()? else {
             return Ok(None);
-        }
-        if self.next >= self.header.frame_count {
-            self.done = true;
-            if !self.src.at_end()? {
-                return Err(Error::TrailingBytes {
-                    record: self.header.frame_count.saturating_add(1),
-                });
-            }
-            return Ok(None);
-        }
-        let index = self.next;
-        let record = index.saturating_add(1);
-        let expected = self.header.frame_pixels();
+        };
         if pixels.len() != expected as usize {
             return Err(Error::FrameSize {
                 frame: index,
