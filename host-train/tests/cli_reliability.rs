@@ -337,34 +337,23 @@ fn config_file_errors_name_the_file_and_line_not_the_set_flag() {
 
 #[test]
 fn set_errors_name_the_key_the_value_and_what_is_allowed() {
-    let (ok, _, tracked) = rlvo(&["demo", "--set", "min_tracked=-5"]);
-    assert!(!ok);
-    assert!(
-        tracked.contains("--set min_tracked=-5: must be a whole number in 0..=65535"),
-        "{tracked}"
-    );
-    let (ok, _, grid) = rlvo(&["demo", "--set", "grid_cell_px=31"]);
-    assert!(!ok);
-    assert!(
-        grid.contains(
-            "--set grid_cell_px=31: must be one of the grid cell sizes 20, 25, 30, 35, 40"
+    for (set, text) in [
+        (
+            "min_tracked=-5",
+            "--set min_tracked=-5: must be a whole number in 0..=65535",
         ),
-        "{grid}"
-    );
-    let (ok, _, unknown) = rlvo(&["demo", "--set", "grid_size=20"]);
-    assert!(!ok);
-    assert!(
-        unknown.contains("--set grid_size=20: unknown VO configuration name (known: grid_cell_px,"),
-        "{unknown}"
-    );
-    let (ok, _, nan) = rlvo(&["demo", "--set", "huber_px=abc"]);
-    assert!(
-        !ok && nan.contains("--set huber_px=abc: not a number"),
-        "{nan}"
-    );
-    let (ok, _, no_eq) = rlvo(&["demo", "--set", "huber_px"]);
-    assert!(
-        !ok && no_eq.contains("--set huber_px: expected NAME=VALUE"),
-        "{no_eq}"
-    );
+        (
+            "grid_cell_px=31",
+            "--set grid_cell_px=31: must be one of the grid cell sizes 20, 25, 30, 35, 40",
+        ),
+        (
+            "grid_size=20",
+            "--set grid_size=20: unknown VO configuration name (known: grid_cell_px,",
+        ),
+        ("huber_px=abc", "--set huber_px=abc: not a number"),
+        ("huber_px", "--set huber_px: expected NAME=VALUE"),
+    ] {
+        let (ok, _, err) = rlvo(&["demo", "--set", set]);
+        assert!(!ok && err.contains(text), "{set}: {err}");
+    }
 }

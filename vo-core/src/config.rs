@@ -565,28 +565,37 @@ mod tests {
             e.to_string(),
             "min_tracked = -5: must be a whole number in 0..=65535"
         );
-        let e = c.set("grid_cell_px", 31.0).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "grid_cell_px = 31: must be one of the grid cell sizes 20, 25, 30, 35, 40"
-        );
-        // range checks of validate report the value given
-        assert_eq!(
-            c.set("max_features", 5.0).unwrap_err().to_string(),
-            "max_features = 5: must be a whole number in 8..=400"
-        );
-        assert_eq!(
-            c.set("klt_max_residual", 1e300).unwrap_err().to_string(),
-            "klt_max_residual = 1e300: must be a finite number"
-        );
-        assert_eq!(
-            c.set("huber_px", 0.0).unwrap_err().to_string(),
-            "huber_px = 0: must be a finite number above 0"
-        );
-        assert_eq!(
-            c.set("klt_top_level", 4.0).unwrap_err().to_string(),
-            "klt_top_level = 4: must be a whole number in 0..=3"
-        );
+        // the grid sizes, then the range checks of validate: each reports
+        // the value given
+        for (name, value, text) in [
+            (
+                "grid_cell_px",
+                31.0,
+                "grid_cell_px = 31: must be one of the grid cell sizes 20, 25, 30, 35, 40",
+            ),
+            (
+                "max_features",
+                5.0,
+                "max_features = 5: must be a whole number in 8..=400",
+            ),
+            (
+                "klt_max_residual",
+                1e300,
+                "klt_max_residual = 1e300: must be a finite number",
+            ),
+            (
+                "huber_px",
+                0.0,
+                "huber_px = 0: must be a finite number above 0",
+            ),
+            (
+                "klt_top_level",
+                4.0,
+                "klt_top_level = 4: must be a whole number in 0..=3",
+            ),
+        ] {
+            assert_eq!(c.set(name, value).unwrap_err().to_string(), text);
+        }
         // refused values leave the configuration as it was
         assert_eq!(c, Config::default());
         // and the VO's own error stays the one it was

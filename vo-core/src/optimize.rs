@@ -300,17 +300,26 @@ mod tests {
         (cam, pts)
     }
 
-    #[test]
-    fn pose_optimisation_recovers_pose_despite_outliers() {
-        let (cam, pts) = scene();
-        let truth = Se3::new(
-            So3::exp(&Vec3::new(0.02, -0.05, 0.01)),
-            Vec3::new(0.1, -0.05, 0.2),
-        );
-        let mut px: std::vec::Vec<Vec2> = pts
+    /// The pose `(rotation vector, translation)` and the exact pixels of
+    /// `pts` seen from it.
+    fn observed(
+        cam: &Camera,
+        pts: &[Vec3],
+        rot: [f64; 3],
+        trans: [f64; 3],
+    ) -> (Se3, std::vec::Vec<Vec2>) {
+        let truth = Se3::new(So3::exp(&Vec3::from(rot)), Vec3::from(trans));
+        let px = pts
             .iter()
             .map(|p| cam.project(&truth.transform(p)).unwrap())
             .collect();
+        (truth, px)
+    }
+
+    #[test]
+    fn pose_optimisation_recovers_pose_despite_outliers() {
+        let (cam, pts) = scene();
+        let (truth, mut px) = observed(&cam, &pts, [0.02, -0.05, 0.01], [0.1, -0.05, 0.2]);
         for k in 0..8 {
             px[k * 9] += Vec2::new(25.0, -30.0);
         }
@@ -330,14 +339,7 @@ mod tests {
     #[test]
     fn generic_loop_is_bit_identical_to_the_six_dof_loop() {
         let (cam, pts) = scene();
-        let truth = Se3::new(
-            So3::exp(&Vec3::new(0.03, -0.04, 0.02)),
-            Vec3::new(0.15, -0.08, 0.25),
-        );
-        let mut px: std::vec::Vec<Vec2> = pts
-            .iter()
-            .map(|p| cam.project(&truth.transform(p)).unwrap())
-            .collect();
+        let (truth, mut px) = observed(&cam, &pts, [0.03, -0.04, 0.02], [0.15, -0.08, 0.25]);
         // sub-pixel noise, a few gross outliers, then starts near and far
         for (k, q) in px.iter_mut().enumerate() {
             let s = (k as f64 * 0.7).sin();
