@@ -156,6 +156,20 @@ fn rlvo_in(cwd: &Path, args: &[&str]) -> (bool, String) {
     )
 }
 
+/// `rlvo export --checkpoint CKPT --out BLOB` run in `dir`.
+fn export(dir: &Path, ckpt: &Path, blob: &Path) -> (bool, String) {
+    rlvo_in(
+        dir,
+        &[
+            "export",
+            "--checkpoint",
+            ckpt.to_str().unwrap(),
+            "--out",
+            blob.to_str().unwrap(),
+        ],
+    )
+}
+
 fn train(dir: &Path, extra: &[&str]) -> (bool, String) {
     let config = small_config(dir);
     let mut args = vec!["train", "--quiet", "--max-iterations", "1", "--config"];
@@ -257,16 +271,7 @@ fn corrupt_checkpoint_is_refused_by_resume_and_export() {
         "{err}"
     );
     let blob = dir.join("agent.postcard");
-    let (ok, err) = rlvo_in(
-        &dir,
-        &[
-            "export",
-            "--checkpoint",
-            path.to_str().unwrap(),
-            "--out",
-            blob.to_str().unwrap(),
-        ],
-    );
+    let (ok, err) = export(&dir, &path, &blob);
     assert!(!ok && err.contains("checksum"), "{err}");
     assert!(!blob.exists());
     let _ = std::fs::remove_dir_all(&dir);
@@ -313,16 +318,7 @@ fn version_1_checkpoint_is_refused_by_export_naming_the_file() {
     bytes.extend_from_slice(&[0u8; 64]);
     std::fs::write(&path, &bytes).unwrap();
     let blob = dir.join("agent.postcard");
-    let (ok, err) = rlvo_in(
-        &dir,
-        &[
-            "export",
-            "--checkpoint",
-            path.to_str().unwrap(),
-            "--out",
-            blob.to_str().unwrap(),
-        ],
-    );
+    let (ok, err) = export(&dir, &path, &blob);
     assert!(!ok, "{err}");
     assert!(
         err.contains("old.postcard") && err.contains("format version 1"),
