@@ -205,19 +205,29 @@ pub fn detect_grid(
                     }
                     continue;
                 };
-                // vectorisable pre-test over the row (top/bottom circle
-                // pixels, as in `score_in_window`): most pixels stop here
+                // vectorisable pre-tests over the row, the first two tests
+                // of `score_in_window` (top or bottom circle pixel off the
+                // centre, then two of the four compass points on one side):
+                // most pixels stop here. `border >= 4` keeps x - 3 and
+                // x + 3 inside the row.
                 let xa = x0 - 1;
                 let mut cand = [false; SIDE];
-                if let (Some(t), Some(c), Some(b)) = (
+                if let (Some(t), Some(c), Some(b), Some(l), Some(r)) = (
                     rows[0].get(xa..xa + sw),
                     rows[3].get(xa..xa + sw),
                     rows[6].get(xa..xa + sw),
+                    rows[3].get(xa - 3..xa - 3 + sw),
+                    rows[3].get(xa + 3..xa + 3 + sw),
                 ) {
                     let th = threshold as i16;
-                    for (((f, &t), &c), &b) in cand.iter_mut().zip(t).zip(c).zip(b) {
-                        let (dt, db) = (t as i16 - c as i16, b as i16 - c as i16);
-                        *f = dt > th || dt < -th || db > th || db < -th;
+                    let px = t.iter().zip(c).zip(b).zip(l).zip(r);
+                    for (f, ((((&t, &c), &b), &l), &r)) in cand.iter_mut().zip(px) {
+                        let (hi, lo) = (c as i16 + th, c as i16 - th);
+                        let (t, b, l, r) = (t as i16, b as i16, l as i16, r as i16);
+                        let off = t > hi || t < lo || b > hi || b < lo;
+                        let nb = (t > hi) as u8 + (r > hi) as u8 + (b > hi) as u8 + (l > hi) as u8;
+                        let nd = (t < lo) as u8 + (r < lo) as u8 + (b < lo) as u8 + (l < lo) as u8;
+                        *f = off && (nb >= 2 || nd >= 2);
                     }
                 }
                 for i in 0..sw {
