@@ -22,20 +22,20 @@ fn host_read(data: &[u8]) -> Result<u32, Error> {
     Ok(n)
 }
 
-/// A replay whose header says 32x24 but whose second frame has 31x24 pixels
-/// (valid CRCs: the error must come from the size check).
-fn wrong_frame_size_replay() -> Vec<u8> {
+/// A hand-made 128x96 replay (valid CRCs) whose header claims
+/// `frame_count` frames, followed by frames of `pixels[i]` pixels each.
+fn hand_made_replay(frame_count: u32, pixels: &[usize]) -> Vec<u8> {
     let cam = Camera::pinhole(128, 96, 100.0, 100.0, 64.0, 48.0);
     let mut data = firmware_sim::replay::MAGIC.to_vec();
     data.extend_from_slice(&firmware_sim::replay::VERSION.to_le_bytes());
     let mut buf = vec![0u8; 128 * 96 + 256];
     let header = ReplayHeader {
         camera: CameraRecord::from(&cam),
-        frame_count: 3,
+        frame_count,
     };
     let n = encode_record(&header, &mut buf).unwrap();
     data.extend_from_slice(&buf[..n]);
-    for (i, pixels) in [128 * 96, 127 * 96, 128 * 96].into_iter().enumerate() {
+    for (i, &pixels) in pixels.iter().enumerate() {
         let px = vec![100u8; pixels];
         let f = Frame {
             index: i as u32,
@@ -47,6 +47,12 @@ fn wrong_frame_size_replay() -> Vec<u8> {
         data.extend_from_slice(&buf[..n]);
     }
     data
+}
+
+/// A replay whose header says 128x96 but whose second frame has 127x96
+/// pixels (valid CRCs: the error must come from the size check).
+fn wrong_frame_size_replay() -> Vec<u8> {
+    hand_made_replay(3, &[128 * 96, 127 * 96, 128 * 96])
 }
 
 /// The bad inputs and the error each must give.
@@ -120,26 +126,7 @@ fn host_gives_typed_errors() {
 /// A replay with a valid header CRC claiming `frame_count` frames, followed
 /// by one real frame.
 fn claimed_frames_replay(frame_count: u32) -> Vec<u8> {
-    let cam = Camera::pinhole(128, 96, 100.0, 100.0, 64.0, 48.0);
-    let mut data = firmware_sim::replay::MAGIC.to_vec();
-    data.extend_from_slice(&firmware_sim::replay::VERSION.to_le_bytes());
-    let mut buf = vec![0u8; 128 * 96 + 256];
-    let header = ReplayHeader {
-        camera: CameraRecord::from(&cam),
-        frame_count,
-    };
-    let n = encode_record(&header, &mut buf).unwrap();
-    data.extend_from_slice(&buf[..n]);
-    let px = vec![100u8; 128 * 96];
-    let f = Frame {
-        index: 0,
-        timestamp: 0.0,
-        gt_pose: None,
-        pixels: &px,
-    };
-    let n = encode_record(&f, &mut buf).unwrap();
-    data.extend_from_slice(&buf[..n]);
-    data
+    hand_made_replay(frame_count, &[128 * 96])
 }
 
 #[test]

@@ -47,7 +47,21 @@ pub fn optimize_pose(
     outlier_px: f64,
     iterations: u32,
 ) -> Option<Se3> {
-    let t = lm_pass::<6, FullPose>(
+    two_passes::<6, FullPose>(cam, t_c_w, points, pixels, huber_px, outlier_px, iterations)
+}
+
+/// The two passes of [`optimize_pose`] and [`optimize_rotation`]: Huber
+/// over every residual, then again with those above `outlier_px` off.
+fn two_passes<const N: usize, B: PoseBlock<N>>(
+    cam: &Camera,
+    t_c_w: &Se3,
+    points: &[Vec3],
+    pixels: &[Vec2],
+    huber_px: f64,
+    outlier_px: f64,
+    iterations: u32,
+) -> Option<Se3> {
+    let t = lm_pass::<N, B>(
         cam,
         t_c_w,
         points,
@@ -56,15 +70,8 @@ pub fn optimize_pose(
         f64::INFINITY,
         iterations,
     )?;
-    lm_pass::<6, FullPose>(
-        cam,
-        &t,
-        points,
-        pixels,
-        huber_px,
-        outlier_px.max(huber_px),
-        iterations,
-    )
+    let cut = outlier_px.max(huber_px);
+    lm_pass::<N, B>(cam, &t, points, pixels, huber_px, cut, iterations)
 }
 
 /// The parameter block a Levenberg-Marquardt pass optimises: the
@@ -204,24 +211,7 @@ pub fn optimize_rotation(
     outlier_px: f64,
     iterations: u32,
 ) -> Option<Se3> {
-    let t = lm_pass::<3, RotationOnly>(
-        cam,
-        t_c_w,
-        points,
-        pixels,
-        huber_px,
-        f64::INFINITY,
-        iterations,
-    )?;
-    lm_pass::<3, RotationOnly>(
-        cam,
-        &t,
-        points,
-        pixels,
-        huber_px,
-        outlier_px.max(huber_px),
-        iterations,
-    )
+    two_passes::<3, RotationOnly>(cam, t_c_w, points, pixels, huber_px, outlier_px, iterations)
 }
 
 /// Reprojection error (pixels) of world point `p` seen at `uv` from `t_c_w`.

@@ -22,6 +22,7 @@ fn new_vo(mut cfg: Config) -> std::boxed::Box<TestVo> {
     std::boxed::Box::new(Vo::new(cam, cfg, std::vec![0u8; storage_bytes(376, 240)]).unwrap())
 }
 
+#[derive(Default)]
 struct Run {
     est: std::vec::Vec<Vec3>,
     truth: std::vec::Vec<Vec3>,
@@ -31,13 +32,7 @@ struct Run {
 }
 
 fn run(vo: &mut TestVo, frames: usize, speed: f64, dec: Decisions) -> Run {
-    let mut r = Run {
-        est: std::vec::Vec::new(),
-        truth: std::vec::Vec::new(),
-        resets: 0,
-        keyframes: 0,
-        poses: std::vec::Vec::new(),
-    };
+    let mut r = Run::default();
     for k in 0..frames {
         let (gt, img) = room_frame(k, speed);
         let view = ImageView::new(&img, 376, 240).unwrap();
@@ -466,13 +461,7 @@ fn forward_frame(k: usize, step: f64) -> (Se3, std::vec::Vec<u8>) {
 fn forward_run(cfg: Config, frames: usize) -> (Option<usize>, usize, Run) {
     let mut vo = new_vo(cfg);
     let mut first = None;
-    let mut r = Run {
-        est: std::vec::Vec::new(),
-        truth: std::vec::Vec::new(),
-        resets: 0,
-        keyframes: 0,
-        poses: std::vec::Vec::new(),
-    };
+    let mut r = Run::default();
     for k in 0..frames {
         let (gt, img) = forward_frame(k, 0.12);
         let view = ImageView::new(&img, 376, 240).unwrap();
