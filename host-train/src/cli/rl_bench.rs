@@ -45,8 +45,11 @@ pub fn run(args: RlBenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let mut trainer = trainer_for(&config, envs);
     if args.warmup > 0 {
+        // a whole (short) iteration, so the timed rollout below is the
+        // second one: a pre-rendered pool then pays only its refresh, as in
+        // every iteration of a run but the first
         trainer.set_rollout_steps(args.warmup);
-        trainer.collect_rollout(&mut IterationStats::default());
+        trainer.iterate();
     }
     trainer.set_rollout_steps(args.steps);
     let n_steps = trainer.config().n_steps;
@@ -86,6 +89,13 @@ pub fn run(args: RlBenchArgs) -> Result<(), Box<dyn std::error::Error>> {
         per_step_ms(env_wall)
     );
     let actor = f64::from(stats.time_actor_cpu_s);
+    let prepare = f64::from(stats.time_prepare_s);
+    if prepare > 0.0005 {
+        println!(
+            "  pool refresh before the rollout {:.3} ms wall per env-step ({prepare:.2} s)",
+            per_step_ms(prepare)
+        );
+    }
     println!(
         "  actor forward (folded f32, in the env workers) {:.3} ms thread time per env-step",
         per_step_ms(actor)
@@ -93,7 +103,7 @@ pub fn run(args: RlBenchArgs) -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "  batched burn forward (old log-probs, values) {:.3} ms wall per env-step ({net:.2} s); other rollout work {:.3} ms",
         per_step_ms(net),
-        per_step_ms((rollout - env_wall - net).max(0.0))
+        per_step_ms((rollout - env_wall - net - prepare).max(0.0))
     );
     println!(
         "update ({} epochs over {} valid samples): {update:.2} s = {:.3} ms per env-step",

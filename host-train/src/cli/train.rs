@@ -13,10 +13,15 @@ use clap::Args;
 
 use crate::error::Error;
 use crate::rl::learn::train_config::TrainConfig;
-use crate::rl::session::{self, SessionOptions, CHECKPOINT_FILE};
+use crate::rl::session::{self, SessionOptions, BEST_CHECKPOINT_FILE, CHECKPOINT_FILE};
 
 /// Files of a run directory that mark it as holding a run.
-pub const RUN_FILES: [&str; 3] = [CHECKPOINT_FILE, "metrics.csv", "metrics.jsonl"];
+pub const RUN_FILES: [&str; 4] = [
+    CHECKPOINT_FILE,
+    BEST_CHECKPOINT_FILE,
+    "metrics.csv",
+    "metrics.jsonl",
+];
 
 /// Arguments of `rlvo train`.
 #[derive(Args, Debug)]
@@ -37,6 +42,10 @@ pub struct TrainArgs {
     /// No progress bar (for logs).
     #[arg(long)]
     pub quiet: bool,
+    /// Train with this seed instead of `[ppo] seed`, in `OUT_DIR-seedN`
+    /// (repeated runs of one configuration; give it again to resume).
+    #[arg(long)]
+    pub seed: Option<u64>,
 }
 
 /// The run directory `[run] out_dir` of the configuration text, which must
@@ -96,7 +105,10 @@ pub fn run(args: TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     let text = std::fs::read_to_string(&args.config).map_err(|e| Error::io(&args.config, e))?;
     // bad values first (reported with their line), then the run directory
     TrainConfig::parse(&text, &args.config)?;
-    let out_dir = required_out_dir(&text, &args.config)?;
+    let mut out_dir = required_out_dir(&text, &args.config)?;
+    if let Some(seed) = args.seed {
+        out_dir = session::seed_out_dir(&out_dir, seed);
+    }
     check_run_dir(&out_dir, args.resume, args.overwrite)?;
     let summary = session::run(
         &args.config,
@@ -104,6 +116,7 @@ pub fn run(args: TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             resume: args.resume,
             max_iterations: args.max_iterations,
             progress: !args.quiet,
+            seed: args.seed,
         },
     )?;
     println!(

@@ -53,6 +53,8 @@ pub const CSV_COLUMNS: &[&str] = &[
     "time_actor_cpu_s",
     "time_update_s",
     "validation_ate",
+    "validation_failures",
+    "time_prepare_s",
 ];
 
 fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
@@ -95,6 +97,8 @@ pub fn csv_row(s: &IterationStats) -> String {
         s.time_actor_cpu_s.to_string(),
         s.time_update_s.to_string(),
         opt(s.validation_ate),
+        opt(s.validation_failures),
+        s.time_prepare_s.to_string(),
     ]
     .join(",")
 }

@@ -13,6 +13,7 @@
 
 pub mod cartpole;
 pub mod keypoint_task;
+pub mod prerendered;
 pub mod reward;
 pub mod synth_source;
 pub mod vo_env;
@@ -116,4 +117,8 @@ pub trait Env: Send {
     fn step_expert(&mut self) -> Option<(Step, Action)> {
         None
     }
+    /// Called by the trainer before the rollout of iteration `iteration`,
+    /// env by env, outside the parallel stepping: an env whose episodes
+    /// come from a shared pool refreshes it here (deterministically).
+    fn begin_iteration(&mut self, _iteration: usize) {}
 }

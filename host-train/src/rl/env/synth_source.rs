@@ -3,6 +3,7 @@
 //! lazily frame by frame at the training resolution; validation uses fixed
 //! held-out seeds (see `docs/synthetic-worlds.md` for the split).
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
@@ -39,6 +40,19 @@ pub struct SynthEnvConfig {
     /// regime of real flights, where keyframes are rare). Validation keeps
     /// the generator's 20 Hz.
     pub fps: Vec<f64>,
+    /// Frame rates per world family, replacing `fps` for that family (e.g.
+    /// `street = [10.0]`: driving at a car camera's 10 Hz while the indoor
+    /// families keep `fps`); its validation and calibration sequences use
+    /// the family's first rate.
+    pub world_fps: BTreeMap<String, Vec<f64>>,
+    /// Pre-rendered training sequences held in memory (0: every episode
+    /// renders a new sequence frame by frame as the VO consumes it). With a
+    /// pool, episodes replay pool sequences (each with its own decisions)
+    /// and `pool_refresh` of them are replaced by new draws before every
+    /// iteration (`rl/env/prerendered.rs`).
+    pub pool: usize,
+    /// Pool sequences replaced before each iteration (1..=`pool`).
+    pub pool_refresh: usize,
 }
 
 impl Default for SynthEnvConfig {
@@ -55,6 +69,9 @@ impl Default for SynthEnvConfig {
             validation_seed: TRAIN_SEED_END,
             validation_frames: 100,
             fps: vec![20.0],
+            world_fps: BTreeMap::new(),
+            pool: 0,
+            pool_refresh: 0,
         }
     }
 }
@@ -102,6 +119,20 @@ impl SynthEpisodes {
         if config.fps.iter().any(|f| !(f.is_finite() && *f > 0.0)) {
             return bad(format!("fps {:?}: every rate must be positive", config.fps));
         }
+        for (name, rates) in &config.world_fps {
+            let world: WorldFamily = name.parse()?;
+            if !worlds.contains(&world) {
+                return bad(format!(
+                    "world_fps.{name}: `{name}` is not one of `worlds` {:?}",
+                    config.worlds
+                ));
+            }
+            if rates.is_empty() || rates.iter().any(|f| !(f.is_finite() && *f > 0.0)) {
+                return bad(format!(
+                    "world_fps.{name} = {rates:?}: give at least one rate, every rate positive"
+                ));
+            }
+        }
         let camera = tartanair_camera().scaled(config.scale);
         // every env draws worlds that use any texture: bake them up front
         crate::synth::texture::bake_all();
@@ -117,6 +148,11 @@ impl SynthEpisodes {
         self.camera
     }
 
+    /// Frames per training sequence.
+    pub fn frames(&self) -> usize {
+        self.config.frames
+    }
+
     /// A new random training sequence (world and seed drawn from `rng`).
     pub fn draw(&self, rng: &mut Rng) -> Result<SynthSequence> {
         let [a, b] = self.config.train_seeds;
@@ -126,7 +162,12 @@ impl SynthEpisodes {
             SynthSpec::training(world, seed, self.config.frames)?.with_camera(self.camera);
         // one rate draws nothing, so a single-rate config keeps the
         // episode stream it had before rates could be drawn
-        match self.config.fps.as_slice() {
+        let rates = self
+            .config
+            .world_fps
+            .get(world.name())
+            .unwrap_or(&self.config.fps);
+        match rates.as_slice() {
             [] => {}
             [fps] => spec.fps = *fps,
             rates => spec.fps = rates[rng.below(rates.len())],
@@ -162,7 +203,16 @@ impl SynthEpisodes {
         (0..n)
             .map(|k| {
                 let world = self.worlds[k % self.worlds.len()];
-                let spec = spec(world, first + k as u64, frames)?.with_camera(self.camera);
+                let mut spec = spec(world, first + k as u64, frames)?.with_camera(self.camera);
+                // a family with its own rates is held out at its first one
+                if let Some(&fps) = self
+                    .config
+                    .world_fps
+                    .get(world.name())
+                    .and_then(|r| r.first())
+                {
+                    spec.fps = fps;
+                }
                 SynthSequence::new(spec).map(Arc::new)
             })
             .collect()
@@ -205,9 +255,36 @@ mod tests {
         };
         assert!(SynthEpisodes::new(&bad).is_err());
         let bad = SynthEnvConfig {
+            world_fps: [("hall".to_string(), vec![10.0])].into(),
+            worlds: vec!["street".into()],
+            ..config.clone()
+        };
+        let e = SynthEpisodes::new(&bad).unwrap_err().to_string();
+        assert!(e.contains("world_fps.hall"), "{e}");
+        let bad = SynthEnvConfig {
             validation_seed: 10,
-            ..config
+            ..config.clone()
         };
         assert!(SynthEpisodes::new(&bad).is_err());
+    }
+
+    #[test]
+    fn world_fps_sets_the_rate_of_its_family_only() {
+        let config = SynthEnvConfig {
+            worlds: vec!["street".into(), "office".into()],
+            frames: 3,
+            fps: vec![20.0, 30.0],
+            world_fps: [("street".to_string(), vec![10.0])].into(),
+            ..SynthEnvConfig::default()
+        };
+        let ep = SynthEpisodes::new(&config).unwrap();
+        let mut rng = Rng::new(11);
+        let mut seen = std::collections::BTreeSet::new();
+        for _ in 0..40 {
+            let spec = ep.draw(&mut rng).unwrap().spec().clone();
+            seen.insert((spec.world.name(), spec.fps as u32));
+        }
+        let want = [("office", 20), ("office", 30), ("street", 10)];
+        assert_eq!(seen.into_iter().collect::<Vec<_>>(), want);
     }
 }

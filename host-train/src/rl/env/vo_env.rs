@@ -21,6 +21,7 @@ use vo_core::{
     storage_bytes, Camera, Config, Decisions, ImageView, Se3, Stage, Vo, GRID_CELL_SIZES,
 };
 
+use super::prerendered::PrerenderedPool;
 use super::reward::{ErrorWindow, RewardConfig};
 use super::synth_source::SynthEpisodes;
 use super::{Action, Env, Observation, Step, StepInfo, MAX_KEYPOINTS};
@@ -62,6 +63,17 @@ pub fn half_size(image: &[u8], w: usize, h: usize) -> (Vec<u8>, usize, usize) {
 }
 
 impl Frames {
+    /// A sequence of `camera` without frames.
+    pub fn empty(camera: Camera) -> Frames {
+        Frames {
+            name: String::new(),
+            camera,
+            images: Vec::new(),
+            poses: Vec::new(),
+            timestamps: Vec::new(),
+        }
+    }
+
     /// Load frames `range` of a dataset sequence with ground truth, at half
     /// size when `half`.
     pub fn from_sequence(
@@ -181,6 +193,9 @@ pub enum Source {
     Pool(Arc<Vec<Frames>>),
     /// A new random synthetic sequence per episode.
     Synth(Arc<SynthEpisodes>),
+    /// A sequence of a pool of pre-rendered synthetic sequences per episode
+    /// (refreshed between iterations, see [`PrerenderedPool`]).
+    Prerendered(Arc<PrerenderedPool>),
 }
 
 /// The frames of the current episode.
@@ -189,6 +204,8 @@ enum Clip {
     Stored(usize),
     /// A synthetic sequence, rendered on demand.
     Rendered(Arc<SynthSequence>),
+    /// A pre-rendered sequence.
+    Pooled(Arc<Frames>),
 }
 
 /// One fixed episode to replay (evaluation).
@@ -300,6 +317,7 @@ impl VoEnv {
         match (&self.clip, &self.source) {
             (Clip::Stored(seq), Source::Pool(pool)) => pool.get(*seq)?.poses.get(t).copied(),
             (Clip::Rendered(seq), _) => seq.poses().get(t).copied(),
+            (Clip::Pooled(f), _) => f.poses.get(t).copied(),
             _ => None,
         }
     }
@@ -338,11 +356,13 @@ impl VoEnv {
     /// fetch/render seconds).
     fn track(&mut self) -> (Option<vo_core::FrameReport>, f32) {
         let t_render = Instant::now();
-        let (view, gt, ts) = match (&self.clip, &self.source) {
-            (Clip::Stored(seq), Source::Pool(pool)) => {
-                let Some(f) = pool.get(*seq) else {
-                    return (None, 0.0);
-                };
+        let stored = match (&self.clip, &self.source) {
+            (Clip::Stored(seq), Source::Pool(pool)) => pool.get(*seq),
+            (Clip::Pooled(f), _) => Some(&**f),
+            _ => None,
+        };
+        let (view, gt, ts) = match (&self.clip, stored) {
+            (Clip::Stored(_) | Clip::Pooled(_), Some(f)) => {
                 let (w, h) = (f.camera.width as usize, f.camera.height as usize);
                 let (Some(img), Some(&gt), Some(&ts)) = (
                     f.images.get(self.t),
@@ -412,6 +432,11 @@ impl VoEnv {
                 let (n, camera) = (seq.len(), *seq.camera());
                 Some((Clip::Rendered(Arc::new(seq)), 0, n, camera))
             }
+            Source::Prerendered(pool) => {
+                let frames = pool.draw(&mut self.rng)?;
+                let (n, camera) = (frames.len(), frames.camera);
+                (n >= 2).then_some((Clip::Pooled(frames), 0, n, camera))
+            }
         }
     }
 }
@@ -442,6 +467,17 @@ impl Env for VoEnv {
     }
     fn step(&mut self, action: Action) -> Step {
         self.step_with(Some(action))
+    }
+    fn begin_iteration(&mut self, iteration: usize) {
+        if let Source::Prerendered(pool) = &self.source {
+            // the first env renders what changed; the others find it ready
+            if let Err(e) = pool.prepare(iteration) {
+                eprintln!(
+                    "warning: pre-rendering the training pool for iteration {iteration}: {e}; \
+                     keeping the previous sequences"
+                );
+            }
+        }
     }
     fn step_expert(&mut self) -> Option<(Step, Action)> {
         let step = self.step_with(None);

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::ppo::PpoConfig;
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
+use crate::rl::env::prerendered::PrerenderedPool;
 use crate::rl::env::synth_source::{SynthEnvConfig, SynthEpisodes};
 use crate::rl::env::vo_env::{Episode, Frames, Source, VoEnvConfig};
 
@@ -200,7 +201,12 @@ impl TrainConfig {
                     return Err(bad("vo: give either `sequences` or [vo.synth], not both"));
                 }
                 Some(synth) => {
-                    SynthEpisodes::new(synth).map_err(|e| bad(&e.to_string()))?;
+                    let episodes = SynthEpisodes::new(synth).map_err(|e| bad(&e.to_string()))?;
+                    if synth.pool > 0 || synth.pool_refresh > 0 {
+                        // sizes only: nothing is rendered before training
+                        PrerenderedPool::new(episodes, synth.pool, synth.pool_refresh, 0)
+                            .map_err(|e| bad(&e.to_string()))?;
+                    }
                 }
                 None => {}
             }
@@ -254,10 +260,14 @@ pub fn vo_setup(config: &TrainConfig) -> Result<VoSetup> {
             .into_iter()
             .map(Episode::Rendered)
             .collect();
-        return Ok(VoSetup {
-            train: Source::Synth(Arc::new(episodes)),
-            validation,
-        });
+        let train = if synth.pool > 0 {
+            let pool =
+                PrerenderedPool::new(episodes, synth.pool, synth.pool_refresh, config.ppo.seed)?;
+            Source::Prerendered(Arc::new(pool))
+        } else {
+            Source::Synth(Arc::new(episodes))
+        };
+        return Ok(VoSetup { train, validation });
     }
     let (train, validation) = load_vo_pools(config)?;
     let episodes = (0..validation.len())

@@ -104,6 +104,7 @@ impl Default for PpoConfig {
 
 /// What one iteration (rollout + update) measured.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct IterationStats {
     /// Iteration index (0-based) just completed.
     pub iteration: usize,
@@ -151,6 +152,9 @@ pub struct IterationStats {
     pub env_steps_per_s: f32,
     /// Wall time stepping environments.
     pub time_env_s: f32,
+    /// Wall time preparing the envs' shared sources before the rollout
+    /// (re-rendering the replaced sequences of a pre-rendered pool).
+    pub time_prepare_s: f32,
     /// CPU time the envs spent in their VO (summed over envs).
     pub time_vo_cpu_s: f32,
     /// CPU time the envs spent rendering (summed over envs).
@@ -166,6 +170,8 @@ pub struct IterationStats {
     pub time_update_s: f32,
     /// Validation ATE (held-out sequences), when evaluated this iteration.
     pub validation_ate: Option<f64>,
+    /// Validation sequences failed (held-out), when evaluated this iteration.
+    pub validation_failures: Option<usize>,
 }
 
 /// What a checkpoint holds to resume training: the network, the Adam
@@ -233,7 +239,15 @@ impl<E: Env> Trainer<E> {
             iteration: 0,
             env_steps: 0,
         };
-        t.observations = t.envs.iter_mut().map(|e| e.reset()).collect();
+        // the first episodes start here: shared sources get ready first
+        t.observations = t
+            .envs
+            .iter_mut()
+            .map(|e| {
+                e.begin_iteration(0);
+                e.reset()
+            })
+            .collect();
         t
     }
 

@@ -190,6 +190,14 @@ impl<E: Env> Trainer<E> {
         let mut finished: Vec<(f32, usize)> = Vec::new();
         let mut failures = 0usize;
         let mut all_expert = true;
+        // shared episode sources (a pre-rendered pool) change only here,
+        // before the parallel stepping, so the rollout stays deterministic
+        let t_prepare = Instant::now();
+        let iteration = self.iteration;
+        for env in &mut self.envs {
+            env.begin_iteration(iteration);
+        }
+        stats.time_prepare_s = t_prepare.elapsed().as_secs_f32();
         let mut actor = self.rollout_actor();
         let expert = self.imitating();
         let mut done_steps = 0;
