@@ -114,3 +114,42 @@ fn euroc_static_micro_sequence_no_failure_no_drift() {
     assert!(o.tracked >= 10, "tracked {}", o.tracked);
     assert!(o.ate < 0.05, "drift {} m", o.ate);
 }
+
+/// Ground-truth initialisation on forward driving at 10 Hz: the kitti-motion
+/// sequences whose first frames move fastest (KITTI 01 on the highway,
+/// KITTI 08) rendered along their real paths. Zero image flow loses almost
+/// every first-frame track there, so the tracks are looked for along their
+/// epipolar lines (the motion is known, the depth is not); without that
+/// they started tracking at frames 29 and 99.
+#[test]
+fn ground_truth_initialisation_under_fast_forward_driving_tracks_by_frame_five() {
+    use host_train::synth::suites::Suite;
+    use host_train::synth::SynthSequence;
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    if !data.exists() {
+        eprintln!("skipping: ../shared/data not found");
+        return;
+    }
+    for (name, spec) in Suite::KittiMotion.specs(&data).unwrap() {
+        if name != "kitti-01" && name != "kitti-08" {
+            continue;
+        }
+        // the whole sequence's world (the street follows the whole path),
+        // its first frames only
+        let seq = SynthSequence::new(spec).unwrap();
+        let cfg = Config {
+            init: InitMode::GroundTruth,
+            ..Config::default()
+        };
+        let out = run_vo(&seq, cfg, &mut BuiltinPolicy::Heuristic, Some(8), false).unwrap();
+        let first = out
+            .rows
+            .iter()
+            .position(|r| r.stage == vo_core::Stage::Tracking);
+        eprintln!("{name}: first tracking frame {first:?}");
+        assert!(
+            first.is_some_and(|f| f <= 5),
+            "{name}: first tracking frame {first:?}"
+        );
+    }
+}

@@ -12,6 +12,75 @@ use crate::twoview::{two_view_init, TwoViewConfig};
 use super::feature::{Feature, Kind};
 use super::state::{median, Keyframe, State};
 
+/// Nearest depth (metres of the ground-truth frame) an epipolar candidate
+/// stands for.
+const EPIPOLAR_MIN_DEPTH: f64 = 0.5;
+/// Largest step (pixels) between consecutive candidates: within the reach
+/// of pyramidal KLT.
+const EPIPOLAR_STEP_PX: f64 = 8.0;
+/// Most candidates per track.
+const EPIPOLAR_MAX: usize = 24;
+
+/// Where a first-frame pixel may appear in the current frame, given the
+/// motion `t_k0` from the first frame: the projections of its ray at
+/// inverse depths from 0 (infinity) to `1 / EPIPOLAR_MIN_DEPTH`, evenly in
+/// inverse depth (so evenly in pixels) and at most `EPIPOLAR_STEP_PX`
+/// apart; candidates off the image are skipped.
+struct EpipolarCandidates<'a> {
+    cam: &'a crate::camera::Camera,
+    t_k0: &'a Se3,
+    ray: Vec3,
+    n: usize,
+    i: usize,
+}
+
+impl<'a> EpipolarCandidates<'a> {
+    fn new(cam: &'a crate::camera::Camera, t_k0: &'a Se3, px: &crate::geometry::Vec2) -> Self {
+        let ray = cam.unproject(px).unwrap_or_else(Vec3::zeros);
+        let mut c = EpipolarCandidates {
+            cam,
+            t_k0,
+            ray,
+            n: 0,
+            i: 0,
+        };
+        if ray.norm() > 0.0 {
+            let far = c.at(0.0);
+            let near = c.at(1.0 / EPIPOLAR_MIN_DEPTH);
+            let len = match (far, near) {
+                (Some(a), Some(b)) => (a - b).norm(),
+                // the near end is behind the camera: sample densely
+                _ => EPIPOLAR_STEP_PX * EPIPOLAR_MAX as f64,
+            };
+            if len.is_finite() {
+                c.n = ((len / EPIPOLAR_STEP_PX) as usize + 2).min(EPIPOLAR_MAX);
+            }
+        }
+        c
+    }
+
+    /// Projection of the ray at inverse depth `rho` (0: the point at
+    /// infinity, rotation only).
+    fn at(&self, rho: f64) -> Option<crate::geometry::Vec2> {
+        let p = self.t_k0.rotation.act(&self.ray) + self.t_k0.translation * rho;
+        self.cam.project(&p)
+    }
+}
+
+impl Iterator for EpipolarCandidates<'_> {
+    type Item = crate::geometry::Vec2;
+    fn next(&mut self) -> Option<Self::Item> {
+        while self.i < self.n {
+            let rho = self.i as f64 / (self.n - 1).max(1) as f64 / EPIPOLAR_MIN_DEPTH;
+            self.i += 1;
+            if let Some(px) = self.at(rho).filter(|q| self.cam.is_in_image(q, 0.0)) {
+                return Some(px);
+            }
+        }
+        None
+    }
+}
+
 impl<const K: usize> State<K> {
     pub(super) fn start_init(&mut self, cur: &[Level; LEVELS], gt: Option<&Se3>, grid_px: u16) {
         self.reset();
@@ -56,7 +125,21 @@ impl<const K: usize> State<K> {
         let maxr = self.cfg.klt_max_residual;
         let anchor = self.cfg.klt_anchor_px;
         let cam = self.cam;
-        self.features.retain_mut(|f| {
+        // With ground truth the motion from the first frame is known and only
+        // the depth is not: when zero flow loses the initialisation in the
+        // first frame after detection (forward driving at 10 Hz moves the
+        // periphery tens of pixels), the lost tracks are looked for along
+        // their epipolar lines. Only then, so slow motion keeps the tracks
+        // plain KLT gives it.
+        let t_k0 = match (own, self.init_gt, gt) {
+            (false, Some(gt0), Some(gt)) => Some(gt.inverse() * gt0),
+            _ => None,
+        };
+        let mut alive = [false; MAX_FEATURES];
+        let mut first = [false; MAX_FEATURES];
+        let mut n_alive = 0usize;
+        for ((f, a), fi) in self.features.iter_mut().zip(&mut alive).zip(&mut first) {
+            *fi = f.px == f.px_prev;
             // constant image flow: under forward motion the periphery moves
             // tens of pixels a frame, beyond KLT's reach from where it was
             let pred = f.px + (f.px - f.px_prev);
@@ -66,7 +149,38 @@ impl<const K: usize> State<K> {
                 f.px
             };
             f.px_prev = f.px;
-            f.track(prev, cur, pred, top, &klt, maxr, anchor).is_some()
+            *a = f.track(prev, cur, pred, top, &klt, maxr, anchor).is_some();
+            n_alive += usize::from(*a);
+        }
+        if let Some(t_k0) = t_k0.filter(|_| n_alive < self.cfg.init_min_features as usize) {
+            for ((f, a), _) in self
+                .features
+                .iter_mut()
+                .zip(&mut alive)
+                .zip(&first)
+                .filter(|((_, a), fi)| !**a && **fi)
+            {
+                // a failed track is unchanged: try it from each candidate
+                let mut best: Option<(f32, Feature)> = None;
+                for cand in EpipolarCandidates::new(&cam, &t_k0, &f.px) {
+                    let mut g = *f;
+                    if let Some(r) = g.track(prev, cur, cand, top, &klt, maxr, anchor) {
+                        if best.as_ref().is_none_or(|b| r < b.0) {
+                            best = Some((r, g));
+                        }
+                    }
+                }
+                if let Some((_, g)) = best {
+                    *f = g;
+                    *a = true;
+                }
+            }
+        }
+        let mut i = 0usize;
+        self.features.retain(|_| {
+            let keep = alive.get(i).copied().unwrap_or(false);
+            i += 1;
+            keep
         });
         self.init_frames += 1;
         crate::trace!("frame {} init tracks {}", self.frame, self.features.len());
