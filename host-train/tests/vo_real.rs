@@ -11,14 +11,15 @@
 //!   initialises late and then tracks without failure or drift.
 //!
 //! See `docs/vo.md`.
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use host_train::dataset::Sequence;
 use host_train::eval::{evaluate, EvalConfig};
 use host_train::runner::{run_vo, BuiltinPolicy};
 use vo_core::{Config, InitMode};
 
-fn open(rel: &str) -> Option<Sequence> {
+/// `../shared/data/rel`, or `None` (with the skip message) when absent.
+fn shared(rel: &str) -> Option<PathBuf> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../shared/data")
         .join(rel);
@@ -26,7 +27,11 @@ fn open(rel: &str) -> Option<Sequence> {
         eprintln!("skipping: ../shared/data not found");
         return None;
     }
-    Some(Sequence::open(&root, None).unwrap())
+    Some(root)
+}
+
+fn open(rel: &str) -> Option<Sequence> {
+    Some(Sequence::open(&shared(rel)?, None).unwrap())
 }
 
 /// What a run gives: tracked frames, resets, ATE (m; NaN without poses)
@@ -125,11 +130,7 @@ fn euroc_static_micro_sequence_no_failure_no_drift() {
 fn ground_truth_initialisation_under_fast_forward_driving_tracks_by_frame_five() {
     use host_train::synth::suites::Suite;
     use host_train::synth::SynthSequence;
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
-    if !data.exists() {
-        eprintln!("skipping: ../shared/data not found");
-        return;
-    }
+    let Some(data) = shared("") else { return };
     for (name, spec) in Suite::KittiMotion.specs(&data).unwrap() {
         if name != "kitti-01" && name != "kitti-08" {
             continue;
