@@ -12,13 +12,13 @@ mod common;
 use std::time::Duration;
 
 use agent_core::{Action, Quantisation};
-use firmware_sim::host::run_host;
+use firmware_sim::host::run_host_sized;
 use firmware_sim::telemetry::{decode_stream, Telemetry};
 use host_train::agent_policy::AgentPolicy;
 use host_train::replay_frames::ReplayFrames;
 use host_train::runner::{run_vo, DecisionPolicy, RunOutput};
 use vo_core::report::FrameReport;
-use vo_core::{Config, Decisions, Stage};
+use vo_core::{Decisions, Stage};
 
 /// The agent, logging every decision it takes.
 struct Logged {
@@ -44,7 +44,9 @@ fn runner(replay: &[u8], blob: &[u8]) -> (RunOutput, Vec<Decisions>) {
         inner: AgentPolicy::from_blob(blob, "shipped").unwrap(),
         decisions: Vec::new(),
     };
-    let out = run_vo(&frames, Config::default(), &mut policy, None, false).unwrap();
+    // the onboard loop's configuration: the defaults sized for the frames
+    let config = firmware_sim::host::replay_config(replay).unwrap();
+    let out = run_vo(&frames, config, &mut policy, None, false).unwrap();
     (out, policy.decisions)
 }
 
@@ -112,7 +114,7 @@ fn host_loop_and_rlvo_run_agree_bit_for_bit() {
             firmware_sim::firmware::peek_quantisation(&blob[..400]),
             Some(quant)
         );
-        let host = run_host(&replay, &blob, Config::default()).unwrap();
+        let host = run_host_sized(&replay, &blob).unwrap();
         assert!(host.totals.agent_steps >= 15, "{kind}: {:?}", host.totals);
         assert!(host.totals.tracking >= 18, "{kind}: {:?}", host.totals);
         let run = runner(&replay, &blob);
@@ -133,7 +135,7 @@ fn qemu_int8_firmware_matches_host_loop_and_rlvo_run() {
     };
     let replay = common::synthetic_replay(320, 240, 24);
     let blob = common::shipped_blob("int8");
-    let host = run_host(&replay, &blob, Config::default()).unwrap();
+    let host = run_host_sized(&replay, &blob).unwrap();
     let dir = common::scratch("agent_parity");
     let (rp, bp, tp) = (
         dir.join("seq.replay"),

@@ -13,9 +13,8 @@ mod common;
 
 use std::time::Duration;
 
-use firmware_sim::host::run_host;
+use firmware_sim::host::run_host_sized;
 use firmware_sim::telemetry::decode_stream;
-use vo_core::Config;
 
 #[test]
 fn qemu_firmware_matches_host_loop_bit_for_bit() {
@@ -25,7 +24,7 @@ fn qemu_firmware_matches_host_loop_bit_for_bit() {
     let replay = common::synthetic_replay(320, 240, 24);
     // the shipped int8 blob, as the Cortex-M7 image runs by default
     let blob = common::shipped_blob("int8");
-    let host = run_host(&replay, &blob, Config::default()).unwrap();
+    let host = run_host_sized(&replay, &blob).unwrap();
     // a meaningful comparison: the VO tracks and the agent decides
     assert!(host.totals.agent_steps >= 15, "{:?}", host.totals);
 

@@ -166,6 +166,22 @@ pub fn run_host(replay: &[u8], blob: &[u8], config: Config) -> Result<HostRun, E
     Ok(fw.finish(totals, memory))
 }
 
+/// The VO configuration the onboard loop runs a replay with: the defaults
+/// sized for its frames ([`Config::for_image`]), as the Cortex-M7 image
+/// builds it before its `NAME=VALUE` settings. An unreadable header is the
+/// reader's error.
+pub fn replay_config(replay: &[u8]) -> Result<Config, Error> {
+    let reader = ReplayReader::open(SliceSource::new(replay))?;
+    let camera = reader.camera()?;
+    Ok(Config::for_image(camera.width, camera.height))
+}
+
+/// [`run_host`] with [`replay_config`]: the loop exactly as the Cortex-M7
+/// image runs it without settings.
+pub fn run_host_sized(replay: &[u8], blob: &[u8]) -> Result<HostRun, Error> {
+    run_host(replay, blob, replay_config(replay)?)
+}
+
 /// An f32 blob of a randomly initialised (untrained) policy, seeded: a
 /// stand-in for smoke runs and tests when no trained blob is at hand.
 pub fn random_policy_blob(seed: u64) -> Result<Vec<u8>, Error> {

@@ -20,8 +20,7 @@
 
 use std::path::{Path, PathBuf};
 
-use firmware_sim::host::{run_host, synthetic_wall_replay};
-use vo_core::Config;
+use firmware_sim::host::{run_host_sized, synthetic_wall_replay};
 
 /// The shipped blob of `kind` ("int8" or "f32").
 fn shipped_blob(kind: &str) -> Vec<u8> {
@@ -54,14 +53,14 @@ fn telemetry_is_byte_identical_across_architectures() {
     for (name, replay) in &replays {
         outputs.push((format!("{name}.replay"), replay.clone()));
         for kind in ["int8", "f32"] {
-            let run = run_host(replay, &shipped_blob(kind), Config::default())
+            let run = run_host_sized(replay, &shipped_blob(kind))
                 .unwrap_or_else(|e| panic!("{name} with the {kind} blob: {e}"));
             println!("{name} {kind}: {:?}", run.totals);
             outputs.push((format!("{name}.{kind}.telemetry"), run.telemetry));
         }
     }
     // a meaningful comparison: the synthetic replay tracks and the agent decides
-    let wall = run_host(&replays[0].1, &shipped_blob("int8"), Config::default()).unwrap();
+    let wall = run_host_sized(&replays[0].1, &shipped_blob("int8")).unwrap();
     assert!(wall.totals.agent_steps >= 15, "{:?}", wall.totals);
 
     let arch = std::env::consts::ARCH;

@@ -2,15 +2,15 @@
 //! the ground truth, tracks, lets the agent decide, follows the motion, and
 //! is deterministic.
 
-use firmware_sim::host::{random_policy_blob, run_host, synthetic_wall_replay};
+use firmware_sim::host::{random_policy_blob, run_host_sized, synthetic_wall_replay};
 use firmware_sim::telemetry::decode_stream;
-use vo_core::{Config, Stage, Vec3};
+use vo_core::{Stage, Vec3};
 
 #[test]
 fn tracks_and_the_agent_decides() {
     let replay = synthetic_wall_replay(320, 240, 24).unwrap();
     let blob = random_policy_blob(11).unwrap();
-    let run = run_host(&replay, &blob, Config::default()).unwrap();
+    let run = run_host_sized(&replay, &blob).unwrap();
     let t = run.totals;
     for f in &run.frames {
         let mut s = String::new();
@@ -54,6 +54,6 @@ fn tracks_and_the_agent_decides() {
         rmse < 0.02 * length,
         "ATE {rmse:.4} m over a {length} m path"
     );
-    let again = run_host(&replay, &blob, Config::default()).unwrap();
+    let again = run_host_sized(&replay, &blob).unwrap();
     assert_eq!(again.telemetry, run.telemetry, "two runs differ");
 }

@@ -183,13 +183,25 @@ pub fn overrides(config: Option<&Path>, set: &[String]) -> Result<Vec<Override>>
     Ok(all)
 }
 
-/// The configuration and policy a `--policy` / `--init` / `--set` choice means.
+/// The configuration and policy a `--policy` / `--init` / `--set` choice means,
+/// on the defaults.
 pub fn config_and_policy(
     policy: &str,
     init: &str,
     set: &[Override],
 ) -> Result<(Config, BuiltinPolicy)> {
-    let mut cfg = Config::default();
+    config_and_policy_on(Config::default(), policy, init, set)
+}
+
+/// [`config_and_policy`] on `base` (e.g. [`Config::for_image`]) instead of
+/// the defaults.
+pub fn config_and_policy_on(
+    base: Config,
+    policy: &str,
+    init: &str,
+    set: &[Override],
+) -> Result<(Config, BuiltinPolicy)> {
+    let mut cfg = base;
     let p = match policy {
         "heuristic-svo" => BuiltinPolicy::Heuristic,
         "heuristic-dso" => {
@@ -227,13 +239,23 @@ pub fn config_and_choice(
     init: &str,
     set: &[Override],
 ) -> Result<(Config, PolicyChoice)> {
+    config_and_choice_on(Config::default(), policy, init, set)
+}
+
+/// [`config_and_choice`] on `base` instead of the defaults.
+pub fn config_and_choice_on(
+    base: Config,
+    policy: &str,
+    init: &str,
+    set: &[Override],
+) -> Result<(Config, PolicyChoice)> {
     match from_policy_arg(policy)? {
         Some(agent) => {
-            let (cfg, _) = config_and_policy("heuristic-svo", init, set)?;
+            let (cfg, _) = config_and_policy_on(base, "heuristic-svo", init, set)?;
             Ok((cfg, PolicyChoice::Agent(agent)))
         }
         None => {
-            let (cfg, p) = config_and_policy(policy, init, set)?;
+            let (cfg, p) = config_and_policy_on(base, policy, init, set)?;
             Ok((cfg, PolicyChoice::Builtin(p)))
         }
     }

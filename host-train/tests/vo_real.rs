@@ -154,3 +154,51 @@ fn ground_truth_initialisation_under_fast_forward_driving_tracks_by_frame_five()
         );
     }
 }
+
+#[test]
+fn kitti07_at_320x240_tracks_with_the_defaults_sized_for_the_frames() {
+    // the firmware's 320x240 frames of the real KITTI 07 slice (squeezed
+    // from 1226x370, as `rlvo record --resize 320 240` makes them)
+    let Some(seq) = open("kitti/sequences/07") else {
+        return;
+    };
+    let seq = seq.resized(320, 240).unwrap();
+    let first_tracking = |cfg: Config| {
+        let out = run_vo(&seq, cfg, &mut BuiltinPolicy::Heuristic, None, false).unwrap();
+        let first = out
+            .rows
+            .iter()
+            .position(|r| r.stage == vo_core::Stage::Tracking);
+        (first, out)
+    };
+    // the unsized defaults ask for 60 initialisation tracks of a grid of 88
+    // cells: no initialisation at all
+    let (first, _) = first_tracking(Config::default());
+    assert_eq!(first, None);
+    let (first, out) = first_tracking(Config::for_image(320, 240));
+    let before = out.trajectory_before_failure().unwrap();
+    let r = evaluate(
+        &seq.ground_truth_trajectory(),
+        &before,
+        &EvalConfig::default(),
+    )
+    .unwrap();
+    eprintln!(
+        "KITTI 07 at 320x240, sized defaults: first tracking frame {first:?}, {} poses \
+         before the first failure ({:?}), ATE {:.3} m over {:.1} m",
+        before.len(),
+        out.first_failure(),
+        r.ate.rmse,
+        r.path_length
+    );
+    assert!(
+        first.is_some_and(|f| f <= 10),
+        "first tracking frame {first:?}"
+    );
+    assert!(
+        before.len() >= 80,
+        "{} poses before the first failure",
+        before.len()
+    );
+    assert!(r.ate.rmse < 0.02 * r.path_length, "ATE {} m", r.ate.rmse);
+}

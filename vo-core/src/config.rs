@@ -317,7 +317,62 @@ fn check(ok: bool, field: &'static str, value: f64, allowed: Allowed) -> Result<
     }
 }
 
+/// The image size the defaults are sized for (the training resolution;
+/// EuRoC's 752x480 and KITTI's 1226x370 hold more pixels).
+pub const REFERENCE_IMAGE: (u32, u32) = (640, 480);
+
 impl Config {
+    /// The defaults sized for a `width x height` image: the same as
+    /// [`Config::default`] for images of at least [`REFERENCE_IMAGE`]'s area;
+    /// on smaller images the feature grid, the counts and the disparity
+    /// thresholds shrink with it.
+    ///
+    /// Why: the defaults ask for counts of features (60 to initialise, 90
+    /// tracked before the SVO rule inserts a keyframe, ...) that a
+    /// 30-pixel grid supplies at 640x480 (352 cells) but not at 320x240 (88
+    /// cells): there the VO never initialises, and every frame re-detects
+    /// and re-tracks initialisation features. The grid takes the allowed
+    /// cell size nearest the linearly scaled one, the counts scale with the
+    /// number of cells that grid has against the reference's, and pixel
+    /// disparities scale linearly. Other settings (patch sizes, pixel
+    /// errors, angles) do not depend on the resolution and stay.
+    pub fn for_image(width: u32, height: u32) -> Self {
+        let d = Self::default();
+        let (rw, rh) = REFERENCE_IMAGE;
+        let area = f64::from(width) * f64::from(height);
+        let reference = f64::from(rw) * f64::from(rh);
+        if !(area > 0.0) || area >= reference {
+            return d;
+        }
+        let s = libm::sqrt(area / reference);
+        let target = f64::from(d.grid_cell_px) * s;
+        let mut grid = GRID_CELL_SIZES[0];
+        for g in GRID_CELL_SIZES {
+            if libm::fabs(f64::from(g) - target) < libm::fabs(f64::from(grid) - target) {
+                grid = g;
+            }
+        }
+        let cells = |w: u32, h: u32, g: u16| {
+            f64::from(w.div_ceil(u32::from(g))) * f64::from(h.div_ceil(u32::from(g)))
+        };
+        let c = (cells(width, height, grid) / cells(rw, rh, d.grid_cell_px)).min(1.0);
+        let count = |v: u16, min: u16| (libm::round(f64::from(v) * c) as u16).max(min);
+        Self {
+            grid_cell_px: grid,
+            max_features: count(d.max_features, 8),
+            min_tracked: count(d.min_tracked, 8),
+            max_lost: count(d.max_lost, 8),
+            reloc_min_inliers: count(d.reloc_min_inliers, 8),
+            init_min_features: count(d.init_min_features, 8),
+            svo_min_tracked: count(d.svo_min_tracked, 8),
+            svo_max_tracked: count(d.svo_max_tracked, 8),
+            init_min_disparity_px: d.init_min_disparity_px * s,
+            two_view_min_disparity_px: d.two_view_min_disparity_px * s,
+            svo_min_disparity_px: d.svo_min_disparity_px * s,
+            ..d
+        }
+    }
+
     /// Set a numeric field by its name (for grid searches and command lines);
     /// booleans take 0 / 1, enums are set directly. Errors on an unknown name
     /// or an out-of-range value (naming the field, the value given and what
@@ -524,6 +579,27 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sized_defaults_are_the_defaults_from_the_reference_size_up() {
+        for (w, h) in [(640, 480), (752, 480), (1226, 370), (1920, 1080)] {
+            assert_eq!(Config::for_image(w, h), Config::default(), "{w}x{h}");
+        }
+        let c = Config::for_image(320, 240);
+        assert!(c.validate().is_ok());
+        // 16x12 cells of 20 px against 22x16 of 30 px at 640x480
+        assert_eq!(c.grid_cell_px, 20);
+        assert_eq!(c.init_min_features, 33);
+        assert_eq!(c.svo_min_tracked, 49);
+        assert_eq!(c.svo_max_tracked, 98);
+        assert_eq!(c.min_tracked, 14);
+        assert!((c.init_min_disparity_px - 12.5).abs() < 1e-9);
+        assert_eq!(c.klt_max_residual, Config::default().klt_max_residual);
+        // tiny frames stay valid: counts keep their floor
+        let t = Config::for_image(64, 48);
+        assert!(t.validate().is_ok());
+        assert_eq!(t.init_min_features, 8);
+    }
 
     #[test]
     fn set_by_name_validates() {

@@ -198,9 +198,10 @@ fn run() -> Result<(), Error> {
     let mut args = cmd.split_ascii_whitespace().skip(1);
     let replay_path = args.next().ok_or(Error::Io)?;
     let blob_path = args.next().ok_or(Error::Io)?;
-    // then the telemetry file and `NAME=VALUE` VO settings (`Config::set`,
-    // for cost experiments; the parity runs use the defaults), any order
-    let mut config = Config::default();
+    // then the telemetry file and `NAME=VALUE` VO settings (`Config::set`
+    // on the defaults sized for the replay's frames, for cost experiments;
+    // the parity runs use the sized defaults), any order
+    let mut settings: heapless::Vec<(&str, f64), 16> = heapless::Vec::new();
     let mut telemetry = None;
     for arg in args {
         match arg.split_once('=') {
@@ -208,8 +209,9 @@ fn run() -> Result<(), Error> {
                 let v: f64 = value
                     .parse()
                     .map_err(|_| Error::Vo(vo_core::Error::InvalidConfig))?;
-                config.set(name, v).map_err(vo_core::Error::from)?;
-                hprintln!("config: {} = {}", name, v);
+                settings
+                    .push((name, v))
+                    .map_err(|_| Error::Vo(vo_core::Error::InvalidConfig))?;
             }
             None => telemetry = Some(arg),
         }
@@ -254,6 +256,11 @@ fn run() -> Result<(), Error> {
         blob_len,
         model::KIND
     );
+    let mut config = Config::for_image(camera.width, camera.height);
+    for &(name, v) in &settings {
+        config.set(name, v).map_err(vo_core::Error::from)?;
+        hprintln!("config: {} = {}", name, v);
+    }
     let vo = init_vo(vo_slot, camera, config, storage)?;
     let mut fw = Firmware::new(vo, model);
     let (init_stack, _) = stack::peak();

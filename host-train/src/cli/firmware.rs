@@ -7,7 +7,6 @@ use std::path::PathBuf;
 use clap::Args;
 use firmware_sim::firmware::{write_frame_line, write_totals_line};
 use firmware_sim::host::{random_policy_blob, run_host, synthetic_wall_replay};
-use vo_core::Config;
 
 use crate::error::{Error, Result};
 
@@ -39,6 +38,11 @@ pub struct FirmwareArgs {
     /// (to run the same inputs on the QEMU firmware).
     #[arg(long, value_name = "DIR")]
     pub save_inputs: Option<PathBuf>,
+    /// Override VO configuration values, e.g. `--set max_features=120`
+    /// (the QEMU image takes the same `NAME=VALUE` words after its
+    /// telemetry path).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
 }
 
 fn write(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
@@ -101,8 +105,13 @@ pub fn run(args: &FirmwareArgs) -> Result<()> {
         Ok(agent_core::Quantisation::F32) => "f32",
         Err(_) => "invalid",
     };
-    let run =
-        run_host(&replay, &blob, Config::default()).map_err(run_error(source, blob_source))?;
+    // the defaults sized for the replay's frames, as on the Cortex-M7 image
+    let mut config = firmware_sim::host::replay_config(&replay)
+        .map_err(run_error(source.clone(), blob_source.clone()))?;
+    for kv in &args.set {
+        crate::run_config::Override::from_flag(kv)?.apply(&mut config)?;
+    }
+    let run = run_host(&replay, &blob, config).map_err(run_error(source, blob_source))?;
     let cam = run.header.camera;
     println!(
         "replay: {}x{}, {} frames; blob {} bytes ({kind})",

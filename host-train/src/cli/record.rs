@@ -15,7 +15,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use vo_core::Camera;
 
 use crate::atomic_file::AtomicFile;
-use crate::dataset::{Format, GrayImage, Sequence};
+use crate::dataset::{Format, Sequence};
 use crate::error::{Error, Result};
 
 /// Smallest frame side the firmware's VO runs (`vo_core::pyramid::MIN_SIDE`).
@@ -52,6 +52,11 @@ pub struct RecordArgs {
     /// Output replay file.
     #[arg(long)]
     pub out: PathBuf,
+    /// Cut every frame of the dataset to the window X Y W H (pixels) before
+    /// any resize; the principal point moves to match (e.g. `--crop 366 0
+    /// 493 370` keeps a 4:3 window of KITTI's 1226x370 frames).
+    #[arg(long, num_args = 4, value_names = ["X", "Y", "W", "H"])]
+    pub crop: Option<Vec<u32>>,
     /// Resize every frame to W x H pixels (area average); the calibration is
     /// scaled to match.
     #[arg(long, num_args = 2, value_names = ["W", "H"])]
@@ -75,63 +80,9 @@ pub struct RecordSummary {
     pub bytes: u64,
 }
 
-/// Area weights of source samples for each of `dst` output samples (1-D):
-/// output `i` covers source interval `[i, i + 1) * src / dst`.
-fn area_weights(src: u32, dst: u32) -> Vec<Vec<(usize, f32)>> {
-    let scale = src as f64 / dst as f64;
-    (0..dst)
-        .map(|i| {
-            let a = i as f64 * scale;
-            let b = (i + 1) as f64 * scale;
-            let mut w = Vec::new();
-            let mut s = a.floor() as usize;
-            while (s as f64) < b && s < src as usize {
-                let lo = a.max(s as f64);
-                let hi = b.min((s + 1) as f64);
-                if hi > lo {
-                    w.push((s, ((hi - lo) / scale) as f32));
-                }
-                s += 1;
-            }
-            w
-        })
-        .collect()
-}
-
-/// Resize a greyscale image to `w x h` by area averaging (exact box filter,
-/// so downscaling does not alias; upscaling replicates pixels).
-pub fn resize_area(img: &GrayImage, w: u32, h: u32) -> GrayImage {
-    if img.width == w && img.height == h {
-        return img.clone();
-    }
-    let wx = area_weights(img.width, w);
-    let wy = area_weights(img.height, h);
-    let sw = img.width as usize;
-    // horizontal pass into f32 rows, then vertical
-    let rows: Vec<f32> = (0..img.height as usize)
-        .flat_map(|y| {
-            let row = &img.data[y * sw..(y + 1) * sw];
-            wx.iter()
-                .map(move |ws| ws.iter().map(|&(x, k)| row[x] as f32 * k).sum::<f32>())
-        })
-        .collect();
-    let mut data = Vec::with_capacity(w as usize * h as usize);
-    for ws in &wy {
-        for x in 0..w as usize {
-            let v: f32 = ws.iter().map(|&(y, k)| rows[y * w as usize + x] * k).sum();
-            data.push(v.round().clamp(0.0, 255.0) as u8);
-        }
-    }
-    GrayImage {
-        width: w,
-        height: h,
-        data,
-    }
-}
-
 /// Record `args.dataset` into `args.out`.
 pub fn record(args: &RecordArgs) -> Result<RecordSummary> {
-    let seq = Sequence::open(&args.dataset, args.format)?;
+    let mut seq = Sequence::open(&args.dataset, args.format)?;
     let start = args.start.min(seq.len());
     let count = args.frames.unwrap_or(usize::MAX).min(seq.len() - start);
     if count == 0 {
@@ -142,16 +93,18 @@ pub fn record(args: &RecordArgs) -> Result<RecordSummary> {
             args.start
         )));
     }
-    let native = *seq.camera();
-    let (camera, size) = match args.resize.as_deref() {
+    if let Some(&[x, y, w, h]) = args.crop.as_deref() {
+        seq = seq.cropped(x, y, w, h)?;
+    }
+    match args.resize.as_deref() {
         None => {
             let what = format!("{} (no --resize)", args.dataset.display());
-            check_firmware_size(native.width, native.height, &what)?;
-            (native, None)
+            let c = seq.camera();
+            check_firmware_size(c.width, c.height, &what)?;
         }
         Some(&[w, h]) => {
             check_firmware_size(w, h, &format!("--resize {w} {h}"))?;
-            (native.resized(w, h), Some((w, h)))
+            seq = seq.resized(w, h)?;
         }
         Some(other) => {
             return Err(Error::InvalidArgument(format!(
@@ -168,6 +121,7 @@ pub fn record(args: &RecordArgs) -> Result<RecordSummary> {
         path: path.to_path_buf(),
         source,
     };
+    let camera = *seq.camera();
     let file = AtomicFile::create(&args.out)?;
     let mut writer =
         ReplayWriter::new(file, &camera, count).map_err(|e| replay_err(&args.out, e))?;
@@ -177,10 +131,6 @@ pub fn record(args: &RecordArgs) -> Result<RecordSummary> {
     );
     for i in start..start + count as usize {
         let img = seq.image(i)?;
-        let img = match size {
-            Some((w, h)) => resize_area(&img, w, h),
-            None => img,
-        };
         let t = seq.timestamp(i).unwrap_or(i as f64);
         writer
             .write_frame(t, seq.ground_truth(i).as_ref(), &img.data)
@@ -220,20 +170,6 @@ pub fn run(args: &RecordArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn area_resize_averages_blocks() {
-        let img = GrayImage {
-            width: 4,
-            height: 2,
-            data: vec![0, 100, 200, 255, 10, 30, 50, 70],
-        };
-        let r = resize_area(&img, 2, 1);
-        assert_eq!(r.data, vec![35, 144]); // (0+100+10+30)/4, (200+255+50+70)/4
-        let r = resize_area(&img, 3, 2); // fractional footprints keep the mean
-        let mean = |d: &[u8]| d.iter().map(|&v| v as f64).sum::<f64>() / d.len() as f64;
-        assert!((mean(&r.data) - mean(&img.data)).abs() < 1.0);
-    }
 
     #[test]
     fn resized_camera_keeps_pixel_centres() {

@@ -12,7 +12,9 @@ use crate::agent_policy::PolicyChoice;
 use crate::dataset::{Format, Sequence};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
-use crate::run_config::{config_and_choice, joined, overrides, policy_label, Override};
+use crate::run_config::{
+    config_and_choice, config_and_choice_on, joined, overrides, policy_label, Override,
+};
 use crate::runner::{causes_line, run_vo, DecisionPolicy};
 use crate::suite_eval::{markdown_table, run_all, Item, SequenceResult, Summary};
 use crate::synth::suites::Suite;
@@ -56,6 +58,16 @@ pub struct RunArgs {
     /// Process at most this many frames.
     #[arg(long)]
     pub max_frames: Option<usize>,
+    /// Cut every frame of the dataset to the window X Y W H (pixels) before
+    /// any resize; the principal point moves to match (e.g. `--crop 366 0
+    /// 493 370` keeps a 4:3 window of KITTI's 1226x370 frames).
+    #[arg(long, num_args = 4, value_names = ["X", "Y", "W", "H"], requires = "dataset")]
+    pub crop: Option<Vec<u32>>,
+    /// Resize every frame of `--dataset` to W x H pixels (area average) and
+    /// scale the calibration to match, as `rlvo record --resize` does (to
+    /// run the VO at the firmware's resolution).
+    #[arg(long, num_args = 2, value_names = ["W", "H"], requires = "dataset")]
+    pub resize: Option<Vec<u32>>,
     /// Output TUM trajectory (stats go beside it as `<out>.stats.csv`); with
     /// `--suite`, the output directory.
     #[arg(long)]
@@ -72,8 +84,18 @@ pub fn run(args: &RunArgs) -> Result<()> {
     let (Some(dataset), None) = (&args.dataset, &args.suite) else {
         return run_suite(args, &set);
     };
-    let (cfg, mut policy) = config_and_choice(&args.policy, &args.init, &set)?;
-    let seq = Sequence::open(dataset, args.format)?;
+    let mut seq = Sequence::open(dataset, args.format)?;
+    if let Some(&[x, y, w, h]) = args.crop.as_deref() {
+        seq = seq.cropped(x, y, w, h)?;
+    }
+    if let Some(&[w, h]) = args.resize.as_deref() {
+        seq = seq.resized(w, h)?;
+    }
+    // the defaults sized for the frames (the defaults themselves from
+    // 640x480 up), as the onboard loop sizes them
+    let cam = seq.camera();
+    let base = vo_core::Config::for_image(cam.width, cam.height);
+    let (cfg, mut policy) = config_and_choice_on(base, &args.policy, &args.init, &set)?;
     println!(
         "run: {} ({:?}, {} frames, {}x{}), policy {}",
         seq.name(),

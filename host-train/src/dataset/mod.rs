@@ -24,9 +24,12 @@
 
 mod euroc;
 mod kitti;
+mod resize;
 mod tartanair;
 mod tum;
 mod yaml;
+
+pub use resize::resize_area;
 
 use std::path::{Path, PathBuf};
 
@@ -228,6 +231,12 @@ pub struct Sequence {
     format: Format,
     root: PathBuf,
     camera: Camera,
+    /// The size of the image files (the camera's unless
+    /// [`Sequence::cropped`] or [`Sequence::resized`]).
+    file_size: (u32, u32),
+    /// The window `(x, y, width, height)` of the files the frames are cut
+    /// from (the whole file unless [`Sequence::cropped`]).
+    window: (u32, u32, u32, u32),
     stamps: Vec<f64>,
     images: Vec<PathBuf>,
     ground_truth: Vec<Option<Se3>>,
@@ -309,6 +318,8 @@ impl Sequence {
             format,
             root: root.to_path_buf(),
             camera,
+            file_size: (camera.width, camera.height),
+            window: (0, 0, camera.width, camera.height),
             stamps,
             images,
             ground_truth,
@@ -383,24 +394,103 @@ impl Sequence {
         self.images.get(i).map(PathBuf::as_path)
     }
 
-    /// Decode frame `i` to greyscale; an image whose size differs from the
-    /// camera's is an [`Error::ImageSize`].
+    /// The same sequence with every frame cut to the window `x, y, width,
+    /// height` (pixels of the current frames) and the principal point moved
+    /// to match: a narrower view with the same pixels, e.g. a 4:3 window of
+    /// a wide driving camera before [`Sequence::resized`]. A window outside
+    /// the frame is an [`Error::InvalidCamera`]; call it before `resized`.
+    pub fn cropped(mut self, x: u32, y: u32, width: u32, height: u32) -> Result<Self> {
+        let (cw, ch) = (self.camera.width, self.camera.height);
+        let inside = width > 0
+            && height > 0
+            && u64::from(x) + u64::from(width) <= u64::from(cw)
+            && u64::from(y) + u64::from(height) <= u64::from(ch);
+        if !inside || (cw, ch) != (self.window.2, self.window.3) {
+            return Err(Error::InvalidCamera {
+                path: self.root.clone(),
+                msg: format!(
+                    "crop window {width}x{height} at ({x}, {y}) is not inside the \
+                     {cw}x{ch} frames{}",
+                    if (cw, ch) != (self.window.2, self.window.3) {
+                        " (crop before resizing)"
+                    } else {
+                        ""
+                    }
+                ),
+            });
+        }
+        let c = &mut self.camera;
+        c.width = width;
+        c.height = height;
+        c.cx -= f64::from(x);
+        c.cy -= f64::from(y);
+        self.window = (self.window.0 + x, self.window.1 + y, width, height);
+        Ok(self)
+    }
+
+    /// The same sequence with every frame resized to `width x height` by
+    /// area averaging ([`resize_area`]) and the calibration scaled to match
+    /// ([`Camera::resized`]; the two axes scale independently when the
+    /// aspect ratio changes). A size the VO refuses is an
+    /// [`Error::InvalidCamera`].
+    pub fn resized(mut self, width: u32, height: u32) -> Result<Self> {
+        let camera = self.camera.resized(width, height);
+        let fault = if width == 0 || height == 0 {
+            Some("zero frame size")
+        } else {
+            camera
+                .validate()
+                .err()
+                .map(|_| "rejected by the VO")
+                .or_else(|| firmware_sim::replay::camera_fault(&camera))
+        };
+        if let Some(reason) = fault {
+            return Err(Error::InvalidCamera {
+                path: self.root.clone(),
+                msg: format!("resized to {width}x{height}: {reason} ({camera:?})"),
+            });
+        }
+        self.camera = camera;
+        Ok(self)
+    }
+
+    /// Decode frame `i` to greyscale (resized to the camera's size after
+    /// [`Sequence::resized`]); an image file whose size differs from the
+    /// calibration's is an [`Error::ImageSize`].
     pub fn image(&self, i: usize) -> Result<GrayImage> {
         let path = self.images.get(i).ok_or(Error::FrameOutOfRange {
             index: i,
             len: self.len(),
         })?;
         let img = GrayImage::read(path)?;
-        if img.width != self.camera.width || img.height != self.camera.height {
+        let (fw, fh) = self.file_size;
+        if img.width != fw || img.height != fh {
             return Err(Error::ImageSize {
                 path: path.clone(),
-                expected_width: self.camera.width,
-                expected_height: self.camera.height,
+                expected_width: fw,
+                expected_height: fh,
                 width: img.width,
                 height: img.height,
             });
         }
-        Ok(img)
+        let (x, y, w, h) = self.window;
+        let img = if (x, y, w, h) == (0, 0, fw, fh) {
+            img
+        } else {
+            let (x, y, w, h) = (x as usize, y as usize, w as usize, h as usize);
+            let stride = fw as usize;
+            GrayImage {
+                width: w as u32,
+                height: h as u32,
+                data: (y..y + h)
+                    .flat_map(|r| img.data[r * stride + x..r * stride + x + w].iter().copied())
+                    .collect(),
+            }
+        };
+        if (img.width, img.height) == (self.camera.width, self.camera.height) {
+            return Ok(img);
+        }
+        Ok(resize_area(&img, self.camera.width, self.camera.height))
     }
 }
 

@@ -13,7 +13,7 @@ use crate::trajectory::write_times;
 const W: u32 = 32;
 const H: u32 = 24;
 
-fn grey(seed: u8, w: u32, h: u32) -> GrayImage {
+pub(super) fn grey(seed: u8, w: u32, h: u32) -> GrayImage {
     let data = (0..w * h)
         .map(|i| (i as u8).wrapping_mul(7).wrapping_add(seed))
         .collect();
@@ -117,7 +117,7 @@ fn tum_fixture(root: &Path) -> Trajectory {
 }
 
 /// KITTI: `dataset/sequences/05` with 6 images, 7 times and 6 poses.
-fn kitti_fixture(dataset: &Path) -> std::path::PathBuf {
+pub(super) fn kitti_fixture(dataset: &Path) -> std::path::PathBuf {
     let seq = dataset.join("sequences/05");
     fs::create_dir_all(seq.join("image_0")).unwrap();
     for i in 0..6 {
