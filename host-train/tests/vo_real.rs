@@ -126,31 +126,61 @@ fn euroc_static_micro_sequence_no_failure_no_drift() {
 /// every first-frame track there, so the tracks are looked for along their
 /// epipolar lines (the motion is known, the depth is not); without that
 /// they started tracking at frames 29 and 99.
-#[test]
-fn ground_truth_initialisation_under_fast_forward_driving_tracks_by_frame_five() {
+/// First tracking frame of kitti-motion sequences `names` (their first
+/// `frames` frames, the whole street world) with `init`.
+fn first_tracking_frames(names: &[&str], init: InitMode, frames: usize) -> Vec<Option<usize>> {
     use host_train::synth::suites::Suite;
     use host_train::synth::SynthSequence;
-    let Some(data) = shared("") else { return };
+    let Some(data) = shared("") else {
+        return Vec::new();
+    };
+    let mut firsts = Vec::new();
     for (name, spec) in Suite::KittiMotion.specs(&data).unwrap() {
-        if name != "kitti-01" && name != "kitti-08" {
+        if !names.contains(&name.as_str()) {
             continue;
         }
-        // the whole sequence's world (the street follows the whole path),
-        // its first frames only
         let seq = SynthSequence::new(spec).unwrap();
         let cfg = Config {
-            init: InitMode::GroundTruth,
+            init,
             ..Config::default()
         };
-        let out = run_vo(&seq, cfg, &mut BuiltinPolicy::Heuristic, Some(8), false).unwrap();
+        let out = run_vo(
+            &seq,
+            cfg,
+            &mut BuiltinPolicy::Heuristic,
+            Some(frames),
+            false,
+        )
+        .unwrap();
         let first = out
             .rows
             .iter()
             .position(|r| r.stage == vo_core::Stage::Tracking);
-        eprintln!("{name}: first tracking frame {first:?}");
+        eprintln!("{name}, {init:?}: first tracking frame {first:?}");
+        firsts.push(first);
+    }
+    firsts
+}
+
+#[test]
+fn ground_truth_initialisation_under_fast_forward_driving_tracks_by_frame_five() {
+    // kitti-01 (highway) and kitti-08 started at frames 29 and 99 before the
+    // epipolar search for the first-frame tracks
+    for first in first_tracking_frames(&["kitti-01", "kitti-08"], InitMode::GroundTruth, 8) {
         assert!(
             first.is_some_and(|f| f <= 5),
-            "{name}: first tracking frame {first:?}"
+            "first tracking frame {first:?}"
+        );
+    }
+}
+
+#[test]
+fn own_initialisation_under_fast_forward_driving_tracks_by_frame_ten() {
+    // with the 60 px fit gate kitti-00 started at frame 127 and kitti-05 at 103
+    for first in first_tracking_frames(&["kitti-00", "kitti-05"], InitMode::TwoView, 12) {
+        assert!(
+            first.is_some_and(|f| f <= 10),
+            "first tracking frame {first:?}"
         );
     }
 }

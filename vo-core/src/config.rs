@@ -89,9 +89,12 @@ pub struct Config {
     /// static-camera fallback (a small value initialises on a still camera).
     pub init_min_disparity_px: f64,
     /// Own (two-view) initialisation: the model fit is tried once
-    /// `init_min_features` tracks have moved this far (pixels); larger than
-    /// with ground truth because the relative pose itself comes from these
-    /// tracks. The fit then checks the parallax itself.
+    /// `init_min_features` tracks have moved this far (pixels). Only a gate
+    /// against fitting views that barely differ: the fit then decides by
+    /// parallax (median triangulation angle, GRIC model selection). Under
+    /// forward motion the tracks that move far are the peripheral ones,
+    /// which leave the view first, so a large gate (60 px) held
+    /// initialisation back for 30-130 frames at 10 Hz.
     pub two_view_min_disparity_px: f64,
     /// Initialisation: features needed.
     pub init_min_features: u16,
@@ -165,7 +168,7 @@ impl Default for Config {
             structure_min_parallax_deg: 3.0,
             init_min_parallax_deg: 1.5,
             init_min_disparity_px: 25.0,
-            two_view_min_disparity_px: 60.0,
+            two_view_min_disparity_px: 20.0,
             init_min_features: 60,
             init_max_frames: 60,
             seed_px_noise: 1.0,
