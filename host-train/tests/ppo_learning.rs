@@ -5,7 +5,7 @@
 use burn::tensor::Device;
 use host_train::rl::env::cartpole::CartPole;
 use host_train::rl::env::keypoint_task::KeypointTask;
-use host_train::rl::env::Env;
+use host_train::rl::env::{Action, Env, Observation, Step};
 use host_train::rl::learn::ppo::{PpoConfig, Trainer};
 
 fn cartpole_config(iterations: usize) -> PpoConfig {
@@ -118,6 +118,53 @@ fn imitation_warm_up_clones_the_expert() {
         cloned >= 300.0 && cloned > untrained,
         "{untrained} -> {cloned}"
     );
+}
+
+/// CartPole with a grid head: the expert always "detects" with cell 2, as
+/// the VO's rule always uses its one configured cell.
+struct GridCartPole(CartPole);
+
+impl Env for GridCartPole {
+    fn reset(&mut self) -> Observation {
+        self.0.reset()
+    }
+    fn step(&mut self, action: Action) -> Step {
+        self.0.step(action)
+    }
+    fn uses_grid_head(&self) -> bool {
+        true
+    }
+    fn step_expert(&mut self) -> Option<(Step, Action)> {
+        self.0
+            .step_expert()
+            .map(|(s, a)| (s, Action { grid: 2, ..a }))
+    }
+}
+
+#[test]
+fn imitation_clones_the_keyframe_decisions_not_the_experts_fixed_grid_cell() {
+    let config = PpoConfig {
+        imitation_iterations: 4,
+        imitation_epochs: 10,
+        ..cartpole_config(4)
+    };
+    let envs = (0..8).map(|i| GridCartPole(CartPole::new(i))).collect();
+    let mut trainer = Trainer::new(config, envs, Device::flex().autodiff());
+    let mut last = None;
+    for _ in 0..4 {
+        let s = trainer.iterate();
+        assert!(s.imitation);
+        last = Some(s);
+    }
+    let s = last.unwrap();
+    // entropy of both heads: the grid head keeps its initial spread (ln 5 =
+    // 1.61 for a uniform one); cloning the constant cell drove it to ~0
+    let uniform_grid = (agent_core::dims::N_GRID as f32).ln();
+    eprintln!(
+        "entropy after imitation {:.3} (uniform grid head {uniform_grid:.3})",
+        s.entropy
+    );
+    assert!(s.entropy > 0.9 * uniform_grid, "entropy {}", s.entropy);
 }
 
 #[test]

@@ -426,9 +426,9 @@ impl<E: Env> Trainer<E> {
                 let (logits, value) = self.model.forward(&batch);
                 let lp_kf = log_softmax(logits.clone().slice([0..b, 0..N_KEYFRAME]), 1);
                 let lp_grid = log_softmax(logits.slice([0..b, N_KEYFRAME..N_LOGITS]), 1);
-                let log_prob = lp_kf.clone().gather(1, kf_idx)
+                let log_prob = lp_kf.clone().gather(1, kf_idx.clone())
                     + lp_grid.clone().gather(1, grid_idx).mul_scalar(grid_w);
-                let ent_kf = (lp_kf.clone().exp() * lp_kf).sum_dim(1).neg();
+                let ent_kf = (lp_kf.clone().exp() * lp_kf.clone()).sum_dim(1).neg();
                 let ent_grid = (lp_grid.clone().exp() * lp_grid).sum_dim(1).neg();
                 let entropy = (ent_kf + ent_grid.mul_scalar(grid_w)).mean();
                 let log_ratio = log_prob.clone() - old_lp;
@@ -436,8 +436,13 @@ impl<E: Env> Trainer<E> {
                 let pg1 = adv.clone() * ratio.clone();
                 let pg2 = adv * ratio.clone().clamp(1.0 - clip, 1.0 + clip);
                 let policy_loss = if imitation {
-                    // Cross-entropy to the expert's actions (the buffer's).
-                    log_prob.clone().mean().neg()
+                    // Cross-entropy to the expert's keyframe decisions only.
+                    // The expert (the VO's rule) has no grid decision: it
+                    // detects with one fixed cell, and cloning that taught
+                    // the grid head a constant that PPO never moved (the
+                    // shipped agent picks 25 px on every step). The grid
+                    // head stays as initialised, for PPO to learn.
+                    lp_kf.clone().gather(1, kf_idx.clone()).mean().neg()
                 } else {
                     pg1.min_pair(pg2).mean().neg()
                 };
