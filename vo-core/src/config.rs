@@ -51,6 +51,19 @@ pub struct Config {
     pub klt_anchor_px: f32,
     /// Predict the next pose with constant velocity (else: the last pose).
     pub motion_prior: bool,
+    /// Before KLT, align the frame to the previous one photometrically
+    /// (sparse image alignment of patches around the landmarks, from the
+    /// motion prior; [`crate::align`]) and predict the features from the
+    /// aligned pose: the constant-velocity prior is tens of pixels off at
+    /// 10 Hz on a car whenever the motion changes.
+    pub sparse_align: bool,
+    /// Coarsest pyramid level of the sparse alignment (0..=3).
+    pub align_top_level: u8,
+    /// Finest pyramid level of the sparse alignment (at most
+    /// `align_top_level`).
+    pub align_bottom_level: u8,
+    /// Gauss-Newton iterations per level of the sparse alignment.
+    pub align_iterations: u8,
     /// When too few landmarks are tracked, estimate the rotation alone
     /// (camera centre from the motion prior) from the landmarks and the depth
     /// seeds at their depth prior: under rotation-dominant motion the map's
@@ -110,6 +123,10 @@ pub struct Config {
     /// Depth filter: a seed whose track strays further than this from its
     /// epipolar line is dropped (pixels).
     pub seed_epipolar_px: f64,
+    /// Depth filter: a seed KLT loses from its mean depth is tracked again
+    /// from candidates along its epipolar segment (inverse depth within three
+    /// deviations of its mean), the lowest KLT residual winning.
+    pub seed_epipolar_search: bool,
     /// Frame is a failure when its intensity deviation is below this (blank).
     pub min_image_std: f32,
     /// SVO rule: no keyframe above this many tracked landmarks.
@@ -152,6 +169,10 @@ impl Default for Config {
             klt_max_residual: 18.0,
             klt_anchor_px: 2.0,
             motion_prior: true,
+            sparse_align: false,
+            align_top_level: 3,
+            align_bottom_level: 1,
+            align_iterations: 15,
             rotation_fallback: true,
             huber_px: 1.5,
             outlier_px: 5.0,
@@ -173,6 +194,7 @@ impl Default for Config {
             seed_max_outliers: 3,
             seed_max_rel_sigma: 0.1,
             seed_epipolar_px: 3.0,
+            seed_epipolar_search: false,
             min_image_std: 3.0,
             svo_max_tracked: 180,
             svo_min_frames: 1,
@@ -354,6 +376,12 @@ impl Config {
             "klt_max_residual" => self.klt_max_residual = value as f32,
             "klt_anchor_px" => self.klt_anchor_px = value as f32,
             "motion_prior" => self.motion_prior = value != 0.0,
+            "sparse_align" => self.sparse_align = value != 0.0,
+            "align_top_level" => self.align_top_level = int::<u8>("align_top_level", value)?,
+            "align_bottom_level" => {
+                self.align_bottom_level = int::<u8>("align_bottom_level", value)?
+            }
+            "align_iterations" => self.align_iterations = int::<u8>("align_iterations", value)?,
             "rotation_fallback" => self.rotation_fallback = value != 0.0,
             "huber_px" => self.huber_px = value,
             "outlier_px" => self.outlier_px = value,
@@ -377,6 +405,7 @@ impl Config {
             "seed_max_outliers" => self.seed_max_outliers = int::<u16>("seed_max_outliers", value)?,
             "seed_max_rel_sigma" => self.seed_max_rel_sigma = value,
             "seed_epipolar_px" => self.seed_epipolar_px = value,
+            "seed_epipolar_search" => self.seed_epipolar_search = value != 0.0,
             "min_image_std" => self.min_image_std = value as f32,
             "svo_max_tracked" => self.svo_max_tracked = int::<u16>("svo_max_tracked", value)?,
             "svo_min_frames" => self.svo_min_frames = int::<u16>("svo_min_frames", value)?,
@@ -405,6 +434,10 @@ impl Config {
         "klt_iterations",
         "klt_max_residual",
         "motion_prior",
+        "sparse_align",
+        "align_top_level",
+        "align_bottom_level",
+        "align_iterations",
         "rotation_fallback",
         "huber_px",
         "outlier_px",
@@ -423,6 +456,7 @@ impl Config {
         "seed_px_noise",
         "seed_convergence_ratio",
         "seed_max_outliers",
+        "seed_epipolar_search",
         "min_image_std",
         "svo_max_tracked",
         "svo_min_frames",
@@ -456,6 +490,27 @@ impl Config {
             self.klt_top_level.into(),
             0,
             3,
+        )?;
+        int(
+            self.align_top_level <= 3,
+            "align_top_level",
+            self.align_top_level.into(),
+            0,
+            3,
+        )?;
+        int(
+            self.align_bottom_level <= self.align_top_level,
+            "align_bottom_level",
+            self.align_bottom_level.into(),
+            0,
+            self.align_top_level.into(),
+        )?;
+        int(
+            self.align_iterations > 0,
+            "align_iterations",
+            self.align_iterations.into(),
+            1,
+            u8::MAX.into(),
         )?;
         int(
             self.klt_iterations > 0,

@@ -30,6 +30,7 @@ macro_rules! trace {
     };
 }
 
+pub mod align;
 pub mod bearing;
 pub mod camera;
 pub mod capacity;

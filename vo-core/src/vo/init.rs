@@ -21,15 +21,18 @@ const EPIPOLAR_STEP_PX: f64 = 8.0;
 /// Most candidates per track.
 const EPIPOLAR_MAX: usize = 24;
 
-/// Where a first-frame pixel may appear in the current frame, given the
-/// motion `t_k0` from the first frame: the projections of its ray at
-/// inverse depths from 0 (infinity) to `1 / EPIPOLAR_MIN_DEPTH`, evenly in
-/// inverse depth (so evenly in pixels) and at most `EPIPOLAR_STEP_PX`
-/// apart; candidates off the image are skipped.
-struct EpipolarCandidates<'a> {
+/// Where a reference pixel may appear in the current frame, given the
+/// motion `t_k0` from the reference frame: the projections of its ray at
+/// inverse depths from `rho_lo` to `rho_hi` (for the initialisation 0, the
+/// point at infinity, to `1 / EPIPOLAR_MIN_DEPTH`), evenly in inverse depth
+/// (so evenly in pixels) and at most `EPIPOLAR_STEP_PX` apart; candidates
+/// off the image are skipped.
+pub(super) struct EpipolarCandidates<'a> {
     cam: &'a crate::camera::Camera,
     t_k0: &'a Se3,
     ray: Vec3,
+    rho_lo: f64,
+    rho_hi: f64,
     n: usize,
     i: usize,
 }
@@ -37,16 +40,30 @@ struct EpipolarCandidates<'a> {
 impl<'a> EpipolarCandidates<'a> {
     fn new(cam: &'a crate::camera::Camera, t_k0: &'a Se3, px: &crate::geometry::Vec2) -> Self {
         let ray = cam.unproject(px).unwrap_or_else(Vec3::zeros);
+        Self::along(cam, t_k0, ray, 0.0, 1.0 / EPIPOLAR_MIN_DEPTH)
+    }
+
+    /// The candidates of the unit `ray` (reference frame) at inverse depths
+    /// `rho_lo..=rho_hi`.
+    pub(super) fn along(
+        cam: &'a crate::camera::Camera,
+        t_k0: &'a Se3,
+        ray: Vec3,
+        rho_lo: f64,
+        rho_hi: f64,
+    ) -> Self {
         let mut c = EpipolarCandidates {
             cam,
             t_k0,
             ray,
+            rho_lo,
+            rho_hi,
             n: 0,
             i: 0,
         };
-        if ray.norm() > 0.0 {
-            let far = c.at(0.0);
-            let near = c.at(1.0 / EPIPOLAR_MIN_DEPTH);
+        if ray.norm() > 0.0 && rho_hi >= rho_lo {
+            let far = c.at(rho_lo);
+            let near = c.at(rho_hi);
             let len = match (far, near) {
                 (Some(a), Some(b)) => (a - b).norm(),
                 // the near end is behind the camera: sample densely
@@ -71,7 +88,8 @@ impl Iterator for EpipolarCandidates<'_> {
     type Item = crate::geometry::Vec2;
     fn next(&mut self) -> Option<Self::Item> {
         while self.i < self.n {
-            let rho = self.i as f64 / (self.n - 1).max(1) as f64 / EPIPOLAR_MIN_DEPTH;
+            let u = self.i as f64 / (self.n - 1).max(1) as f64;
+            let rho = self.rho_lo + u * (self.rho_hi - self.rho_lo);
             self.i += 1;
             if let Some(px) = self.at(rho).filter(|q| self.cam.is_in_image(q, 0.0)) {
                 return Some(px);

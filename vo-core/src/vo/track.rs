@@ -1,14 +1,16 @@
 //! Tracking a frame: KLT of every feature, motion-only pose optimisation,
 //! the depth filters.
 
+use crate::align::{align_sparse, AlignSettings, MIN_PATCHES};
 use crate::camera::Camera;
 use crate::depth_filter::{Seed, SeedUpdate};
-use crate::geometry::{Se3, Vec2};
+use crate::geometry::{Se3, Vec2, Vec3};
 use crate::optimize::{optimize_pose, optimize_rotation, reprojection_error};
 use crate::pyramid::{Level, LEVELS};
 use crate::report::Failure;
 
 use super::feature::Kind;
+use super::init::EpipolarCandidates;
 use super::state::State;
 
 /// Pixel distance of `px` from the epipolar line of `seed` in the view
@@ -47,7 +49,12 @@ impl<const K: usize> State<K> {
         } else {
             self.pose
         };
-        let t_c_w_pred = pred.inverse();
+        let mut t_c_w_pred = pred.inverse();
+        if self.cfg.sparse_align {
+            if let Some(t) = self.align_to_prev(cur, prev, &t_c_w_pred) {
+                t_c_w_pred = t;
+            }
+        }
         self.report.inliers = 0;
         self.report.lost = 0;
         self.report.promoted = 0;
@@ -57,6 +64,7 @@ impl<const K: usize> State<K> {
         let maxr = self.cfg.klt_max_residual;
         let anchor = self.cfg.klt_anchor_px;
         let cam = self.cam;
+        let seed_search = self.cfg.seed_epipolar_search;
         let mut res_sum = 0.0f64;
         let mut res_n = 0usize;
         // landmarks before the frame, and why the lost ones were lost: the
@@ -87,6 +95,39 @@ impl<const K: usize> State<K> {
                     res_sum += r as f64;
                     res_n += 1;
                     true
+                }
+                None if !landmark && seed_search => {
+                    // KLT from the seed's mean depth missed it: look along
+                    // its epipolar segment (the fresh seeds of the last
+                    // keyframe sit at the scene's median depth, tens of
+                    // pixels off under forward motion)
+                    let t_cr = t_c_w_pred * f.seed.t_w_ref;
+                    let sd = 3.0 * libm::sqrt(f.seed.sigma2);
+                    let (lo, hi) = ((f.seed.mu - sd).max(0.0), (f.seed.mu + sd).min(f.seed.z_range));
+                    let mut best: Option<(f32, super::feature::Feature)> = None;
+                    for cand in EpipolarCandidates::along(&cam, &t_cr, f.seed.bearing, lo, hi) {
+                        let mut g = *f;
+                        if let Some(r) = g.track(prev, cur, cand, top, &klt, maxr, anchor) {
+                            if best.as_ref().is_none_or(|b| r < b.0) {
+                                best = Some((r, g));
+                            }
+                        }
+                    }
+                    match best {
+                        Some((r, g)) => {
+                            *f = g;
+                            res_sum += r as f64;
+                            res_n += 1;
+                            true
+                        }
+                        None => {
+                            #[cfg(feature = "trace")]
+                            {
+                                seed_klt += 1;
+                            }
+                            false
+                        }
+                    }
                 }
                 None => {
                     klt_lost += landmark as usize;
@@ -368,6 +409,63 @@ impl<const K: usize> State<K> {
             .filter(|f| f.kind == Kind::Landmark)
             .count() as u16;
         Some(inliers)
+    }
+
+    /// Sparse image alignment (`Config::sparse_align`) of `cur` to `prev`
+    /// from the prediction `t_c_w_pred`: the landmarks at their pixels in
+    /// `prev` (each put on its pixel's ray at its depth there, so the patch
+    /// and the point agree), aligned over the configured levels. The aligned
+    /// `T_cam_world`, or `None` (the prediction stands) when too few
+    /// landmarks or the alignment fails.
+    fn align_to_prev(
+        &mut self,
+        cur: &[Level; LEVELS],
+        prev: &[Level; LEVELS],
+        t_c_w_pred: &Se3,
+    ) -> Option<Se3> {
+        let t_prev_w = self.pose.inverse();
+        let cam = self.cam;
+        let mut n = 0usize;
+        for f in self.features.iter().filter(|f| f.kind == Kind::Landmark) {
+            let z = t_prev_w.transform(&f.point).z;
+            let Some(b) = cam.unproject_normalized(&f.px) else {
+                continue;
+            };
+            if !(z > 1e-3) {
+                continue;
+            }
+            if let (Some(p), Some(q)) = (self.pts.get_mut(n), self.pxs.get_mut(n)) {
+                *p = Vec3::new(b.x * z, b.y * z, z);
+                *q = f.px;
+                n += 1;
+            }
+        }
+        if n < MIN_PATCHES {
+            return None;
+        }
+        let s = AlignSettings {
+            top_level: self.cfg.align_top_level as usize,
+            bottom_level: self.cfg.align_bottom_level as usize,
+            max_iterations: self.cfg.align_iterations as u32,
+        };
+        let start = *t_c_w_pred * self.pose;
+        let a = align_sparse(
+            &cam,
+            prev,
+            cur,
+            self.pts.get(..n)?,
+            self.pxs.get(..n)?,
+            &start,
+            &s,
+        );
+        crate::trace!(
+            "frame {} align: {:?} patches, residual {:?}, moved {:.3}",
+            self.frame,
+            a.map(|a| a.patches),
+            a.map(|a| a.residual),
+            a.map_or(0.0, |a| (a.t_cur_ref * start.inverse()).log().norm())
+        );
+        Some(a?.t_cur_ref * t_prev_w)
     }
 
     /// Copy the landmarks' world points and pixels into the scratch arrays;
