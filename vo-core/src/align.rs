@@ -182,7 +182,11 @@ fn linearise(
         for k in 0..N {
             let e = c[k] - r[k];
             let ae = e.abs();
-            let w = if ae <= HUBER_GREY { 1.0 } else { HUBER_GREY / ae };
+            let w = if ae <= HUBER_GREY {
+                1.0
+            } else {
+                HUBER_GREY / ae
+            };
             s.cost += if ae <= HUBER_GREY {
                 0.5 * (e * e) as f64
             } else {
@@ -288,9 +292,11 @@ mod tests {
 
     /// Depth (camera z) of the test room seen at pixel `uv` from `t_w_c`.
     fn depth(cam: &Camera, t_w_c: &Se3, uv: &Vec2) -> Option<f64> {
-        let d = t_w_c
-            .rotation
-            .act(&Vec3::new((uv.x - cam.cx) / cam.fx, (uv.y - cam.cy) / cam.fy, 1.0));
+        let d = t_w_c.rotation.act(&Vec3::new(
+            (uv.x - cam.cx) / cam.fx,
+            (uv.y - cam.cy) / cam.fy,
+            1.0,
+        ));
         let o = t_w_c.translation;
         ROOM.walls
             .iter()
@@ -351,7 +357,10 @@ mod tests {
         let (e0, r0) = err(&start);
         let (e1, r1) = err(&a.t_cur_ref);
         assert!(a.patches >= 100, "{}", a.patches);
-        assert!(e1 < 3e-3 && r1 < 0.1, "start {e0} m {r0} deg -> {e1} m {r1} deg");
+        assert!(
+            e1 < 3e-3 && r1 < 0.1,
+            "start {e0} m {r0} deg -> {e1} m {r1} deg"
+        );
         // and the start was well outside that
         assert!(e0 > 0.02 && r0 > 1.0);
         // too few patches: no alignment

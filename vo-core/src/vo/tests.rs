@@ -212,6 +212,24 @@ fn tracks_synthetic_room_with_gt_init() {
         .any(|k| k.inv_depth > 0.0 && k.inv_depth <= MAX_INV_DEPTH));
 }
 
+/// The switches off by default keep the room tracked as well: sparse image
+/// alignment before KLT and the epipolar search for lost seeds.
+#[test]
+fn tracks_synthetic_room_with_sparse_alignment_and_seed_search() {
+    let cfg = Config {
+        grid_cell_px: 20,
+        sparse_align: true,
+        seed_epipolar_search: true,
+        ..Config::default()
+    };
+    let mut vo = new_vo(cfg);
+    let r = run(&mut vo, 120, 0.08, Decisions::HEURISTIC);
+    assert_eq!(r.resets, 0);
+    assert!(r.est.len() >= 105, "tracked {}", r.est.len());
+    let e = ate(&r);
+    assert!(e < 0.03, "ATE {e}");
+}
+
 #[test]
 fn tracks_synthetic_room_with_own_init() {
     let cfg = Config {

@@ -103,7 +103,10 @@ impl<const K: usize> State<K> {
                     // pixels off under forward motion)
                     let t_cr = t_c_w_pred * f.seed.t_w_ref;
                     let sd = 3.0 * libm::sqrt(f.seed.sigma2);
-                    let (lo, hi) = ((f.seed.mu - sd).max(0.0), (f.seed.mu + sd).min(f.seed.z_range));
+                    let (lo, hi) = (
+                        (f.seed.mu - sd).max(0.0),
+                        (f.seed.mu + sd).min(f.seed.z_range),
+                    );
                     let mut best: Option<(f32, super::feature::Feature)> = None;
                     for cand in EpipolarCandidates::along(&cam, &t_cr, f.seed.bearing, lo, hi) {
                         let mut g = *f;
