@@ -91,6 +91,11 @@ pub struct Config {
     /// Structure refinement only for landmarks whose keyframe rays span at
     /// least this angle (degrees).
     pub structure_min_parallax_deg: f64,
+    /// Structure refinement also uses the view a landmark was created in as
+    /// a seed (when its point still reprojects there within `outlier_px`):
+    /// the keyframe window's last observations alone span only a few frames
+    /// of baseline when keyframes come every frame or two.
+    pub structure_anchor_view: bool,
     /// Ground-truth initialisation: a track is well conditioned when its
     /// rotation-compensated triangulation angle reaches this (degrees); the
     /// map is built as soon as `init_min_features` tracks are. Parallax, not
@@ -130,6 +135,16 @@ pub struct Config {
     /// from candidates along its epipolar segment (inverse depth within three
     /// deviations of its mean), the lowest KLT residual winning.
     pub seed_epipolar_search: bool,
+    /// Direct seed triangulation ([`crate::vo`]'s `seed_triangulation`): a
+    /// seed whose reference ray and current ray span at least this angle
+    /// (degrees) is triangulated from the two views and made a landmark
+    /// without waiting for its filter to converge (0: off, the filter
+    /// alone). Under forward motion the filter converges too slowly for the
+    /// landmark supply to keep up with the landmarks leaving the view.
+    pub seed_triangulation_deg: f64,
+    /// Direct seed triangulation: largest reprojection error (pixels) of the
+    /// triangulated point in either view.
+    pub seed_triangulation_px: f64,
     /// Frame is a failure when its intensity deviation is below this (blank).
     pub min_image_std: f32,
     /// SVO rule: no keyframe above this many tracked landmarks.
@@ -187,6 +202,7 @@ impl Default for Config {
             max_keyframes: 10,
             structure_iterations: 5,
             structure_min_parallax_deg: 3.0,
+            structure_anchor_view: false,
             init_min_parallax_deg: 1.5,
             init_min_disparity_px: 25.0,
             two_view_min_disparity_px: 20.0,
@@ -198,6 +214,8 @@ impl Default for Config {
             seed_max_rel_sigma: 0.1,
             seed_epipolar_px: 3.0,
             seed_epipolar_search: false,
+            seed_triangulation_deg: 0.0,
+            seed_triangulation_px: 2.0,
             min_image_std: 3.0,
             svo_max_tracked: 180,
             svo_min_frames: 1,
@@ -453,6 +471,7 @@ impl Config {
                 self.structure_iterations = int::<u8>("structure_iterations", value)?
             }
             "structure_min_parallax_deg" => self.structure_min_parallax_deg = value,
+            "structure_anchor_view" => self.structure_anchor_view = value != 0.0,
             "init_min_parallax_deg" => self.init_min_parallax_deg = value,
             "init_min_disparity_px" => self.init_min_disparity_px = value,
             "two_view_min_disparity_px" => self.two_view_min_disparity_px = value,
@@ -464,6 +483,8 @@ impl Config {
             "seed_max_rel_sigma" => self.seed_max_rel_sigma = value,
             "seed_epipolar_px" => self.seed_epipolar_px = value,
             "seed_epipolar_search" => self.seed_epipolar_search = value != 0.0,
+            "seed_triangulation_deg" => self.seed_triangulation_deg = value,
+            "seed_triangulation_px" => self.seed_triangulation_px = value,
             "min_image_std" => self.min_image_std = value as f32,
             "svo_max_tracked" => self.svo_max_tracked = int::<u16>("svo_max_tracked", value)?,
             "svo_min_frames" => self.svo_min_frames = int::<u16>("svo_min_frames", value)?,
@@ -506,6 +527,7 @@ impl Config {
         "reloc_min_inliers",
         "max_keyframes",
         "structure_iterations",
+        "structure_anchor_view",
         "init_min_parallax_deg",
         "init_min_disparity_px",
         "two_view_min_disparity_px",
@@ -515,6 +537,8 @@ impl Config {
         "seed_convergence_ratio",
         "seed_max_outliers",
         "seed_epipolar_search",
+        "seed_triangulation_deg",
+        "seed_triangulation_px",
         "min_image_std",
         "svo_max_tracked",
         "svo_min_frames",
@@ -596,6 +620,7 @@ impl Config {
             ("outlier_px", self.outlier_px),
             ("seed_px_noise", self.seed_px_noise),
             ("seed_convergence_ratio", self.seed_convergence_ratio),
+            ("seed_triangulation_px", self.seed_triangulation_px),
         ] {
             check(v > 0.0 && v.is_finite(), field, v, Allowed::Positive)?;
         }
@@ -616,6 +641,7 @@ impl Config {
             ),
             ("seed_max_rel_sigma", self.seed_max_rel_sigma),
             ("seed_epipolar_px", self.seed_epipolar_px),
+            ("seed_triangulation_deg", self.seed_triangulation_deg),
             ("svo_min_disparity_px", self.svo_min_disparity_px),
             ("svo_min_dist_frac", self.svo_min_dist_frac),
             ("svo_min_angle_deg", self.svo_min_angle_deg),

@@ -13,6 +13,7 @@ use crate::optimize::{refine_point, reprojection_error};
 use crate::pyramid::{Level, LEVELS};
 
 use super::feature::{Feature, Kind};
+use super::seed_triangulation::anchor_view;
 use super::state::{median, Keyframe, State};
 
 impl<const K: usize> State<K> {
@@ -152,15 +153,23 @@ impl<const K: usize> State<K> {
         let t_c_w = self.pose.inverse();
         let outlier = self.cfg.outlier_px;
         let min_parallax = self.cfg.structure_min_parallax_deg.to_radians();
+        let anchor = self.cfg.structure_anchor_view;
         for f in self
             .features
             .iter_mut()
             .filter(|f| f.kind == Kind::Landmark)
         {
-            let mut obs: HVec<(Se3, Vec2), MAX_OBS> = HVec::new();
+            let mut obs: HVec<(Se3, Vec2), { MAX_OBS + 1 }> = HVec::new();
+            let mut has_anchor = false;
             for o in f.obs.iter().take(f.n_obs as usize) {
                 if let Some(k) = self.keyframes.iter().find(|k| k.id == o.kf) {
+                    has_anchor |= k.pose == f.seed.t_w_ref;
                     let _ = obs.push((k.pose.inverse(), o.px));
+                }
+            }
+            if anchor && !has_anchor {
+                if let Some(v) = anchor_view(&cam, &f.seed, &f.point, outlier) {
+                    let _ = obs.push(v);
                 }
             }
             if obs.len() < 2 {
@@ -169,7 +178,7 @@ impl<const K: usize> State<K> {
             // with little parallax the depth is unobservable: GN would slide
             // the point along its ray, so leave it to the depth filter
             let mut min_cos = 1.0f64;
-            let rays: HVec<Vec3, MAX_OBS> = obs
+            let rays: HVec<Vec3, { MAX_OBS + 1 }> = obs
                 .iter()
                 .map(|(t, _)| (f.point - t.inverse().translation).normalize())
                 .collect();

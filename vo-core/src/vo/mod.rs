@@ -21,6 +21,7 @@ mod init;
 mod keyframes;
 mod reloc;
 mod report;
+mod seed_triangulation;
 mod state;
 #[cfg(test)]
 mod tests;

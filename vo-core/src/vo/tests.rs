@@ -632,3 +632,50 @@ fn rotation_only_motion_keeps_tracking_against_the_map() {
     std::eprintln!("without the fallback: tracked {t_off}/60, {r_off} resets");
     assert!(r_off > 0 || t_off < tracked, "{t_off} {r_off}");
 }
+
+/// Seeds promoted to landmarks and the run over `frames` frames of the
+/// forward drive.
+fn forward_promotions(cfg: Config, frames: usize) -> (usize, Run) {
+    let mut vo = new_vo(cfg);
+    let mut promoted = 0usize;
+    let mut r = Run::default();
+    for k in 0..frames {
+        let (gt, img) = forward_frame(k, 0.12);
+        let view = ImageView::new(&img, 376, 240).unwrap();
+        let rep = vo
+            .process(view, k as f64 * 0.1, Decisions::HEURISTIC, Some(&gt))
+            .unwrap();
+        r.resets += (rep.stage == Stage::Lost) as usize;
+        if rep.stage == Stage::Tracking {
+            promoted += rep.promoted as usize;
+            r.est.push(rep.pose.translation);
+            r.truth.push(gt.translation);
+        }
+    }
+    (promoted, r)
+}
+
+/// Direct seed triangulation (and the anchor view in the structure
+/// refinement) on the forward drive: seeds become landmarks once their
+/// rays span the angle, more of them than the filter alone promotes, and
+/// the drive keeps tracking as accurately.
+#[test]
+fn forward_drive_with_direct_seed_triangulation() {
+    let (base, rb) = forward_promotions(fine_grid(), 30);
+    let cfg = Config {
+        seed_triangulation_deg: 3.0,
+        structure_anchor_view: true,
+        ..fine_grid()
+    };
+    let (direct, r) = forward_promotions(cfg, 30);
+    std::eprintln!(
+        "forward drive: promoted {base} (filter) -> {direct} (direct), tracked {} -> {}",
+        rb.est.len(),
+        r.est.len()
+    );
+    assert!(direct > base, "promoted {base} -> {direct}");
+    assert_eq!(r.resets, 0);
+    assert!(r.est.len() >= rb.est.len(), "tracked {}", r.est.len());
+    let e = ate(&r);
+    assert!(e < 0.03, "ATE {e}");
+}

@@ -11,6 +11,7 @@ use crate::report::Failure;
 
 use super::feature::Kind;
 use super::init::EpipolarCandidates;
+use super::seed_triangulation::triangulate_seed;
 use super::state::State;
 
 /// Pixel distance of `px` from the epipolar line of `seed` in the view
@@ -288,8 +289,10 @@ impl<const K: usize> State<K> {
         let rel = self.cfg.seed_max_rel_sigma;
         let epi = self.cfg.seed_epipolar_px;
         let (mut promoted, mut dropped) = (0u16, 0u16);
+        let tri_angle = self.cfg.seed_triangulation_deg.to_radians();
+        let tri_px = self.cfg.seed_triangulation_px;
         #[cfg(feature = "trace")]
-        let mut epi_dropped = 0usize;
+        let (mut epi_dropped, mut triangulated) = (0usize, 0usize);
         self.features.retain_mut(|f| {
             if f.kind != Kind::Seed {
                 return true;
@@ -317,14 +320,27 @@ impl<const K: usize> State<K> {
                 f.kind = Kind::Landmark;
                 f.point = f.seed.point_world();
                 promoted += 1;
+            } else if tri_angle > 0.0 {
+                // enough parallax already: triangulate instead of waiting
+                // for the filter (see `seed_triangulation`)
+                if let Some(p) = triangulate_seed(&cam, &f.seed, &t_c_w, &f.px, tri_angle, tri_px) {
+                    f.kind = Kind::Landmark;
+                    f.point = p;
+                    promoted += 1;
+                    #[cfg(feature = "trace")]
+                    {
+                        triangulated += 1;
+                    }
+                }
             }
             true
         });
         self.report.promoted = promoted;
         self.report.seeds_dropped = dropped;
         crate::trace!(
-            "  seeds promoted {} dropped {} (epipolar {})",
+            "  seeds promoted {} (triangulated {}) dropped {} (epipolar {})",
             promoted,
+            triangulated,
             dropped,
             epi_dropped
         );
