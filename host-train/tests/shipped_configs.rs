@@ -40,7 +40,10 @@ fn every_shipped_config_loads() {
         let doc: toml::Table = text
             .parse()
             .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        if doc.contains_key("sets") || doc.contains_key("policies") || path.ends_with("study.toml")
+        if doc.contains_key("study")
+            || doc.contains_key("sets")
+            || doc.contains_key("policies")
+            || path.ends_with("study.toml")
         {
             // a study file (policies x held-out sets): resolved by the study's own tests
             continue;
