@@ -126,6 +126,13 @@ fn euroc_static_micro_sequence_no_failure_no_drift() {
 /// every first-frame track there, so the tracks are looked for along their
 /// epipolar lines (the motion is known, the depth is not); without that
 /// they started tracking at frames 29 and 99.
+/// The first frame a run tracked.
+fn first_tracking(out: &host_train::runner::RunOutput) -> Option<usize> {
+    out.rows
+        .iter()
+        .position(|r| r.stage == vo_core::Stage::Tracking)
+}
+
 /// First tracking frame of kitti-motion sequences `names` (their first
 /// `frames` frames, the whole street world) with `init`.
 fn first_tracking_frames(names: &[&str], init: InitMode, frames: usize) -> Vec<Option<usize>> {
@@ -152,10 +159,7 @@ fn first_tracking_frames(names: &[&str], init: InitMode, frames: usize) -> Vec<O
             false,
         )
         .unwrap();
-        let first = out
-            .rows
-            .iter()
-            .position(|r| r.stage == vo_core::Stage::Tracking);
+        let first = first_tracking(&out);
         eprintln!("{name}, {init:?}: first tracking frame {first:?}");
         firsts.push(first);
     }
@@ -193,19 +197,12 @@ fn kitti07_at_320x240_tracks_with_the_defaults_sized_for_the_frames() {
         return;
     };
     let seq = seq.resized(320, 240).unwrap();
-    let first_tracking = |cfg: Config| {
-        let out = run_vo(&seq, cfg, &mut BuiltinPolicy::Heuristic, None, false).unwrap();
-        let first = out
-            .rows
-            .iter()
-            .position(|r| r.stage == vo_core::Stage::Tracking);
-        (first, out)
-    };
+    let run = |cfg: Config| run_vo(&seq, cfg, &mut BuiltinPolicy::Heuristic, None, false).unwrap();
     // the unsized defaults ask for 60 initialisation tracks of a grid of 88
     // cells: no initialisation at all
-    let (first, _) = first_tracking(Config::default());
-    assert_eq!(first, None);
-    let (first, out) = first_tracking(Config::for_image(320, 240));
+    assert_eq!(first_tracking(&run(Config::default())), None);
+    let out = run(Config::for_image(320, 240));
+    let first = first_tracking(&out);
     let before = out.trajectory_before_failure().unwrap();
     let r = evaluate(
         &seq.ground_truth_trajectory(),

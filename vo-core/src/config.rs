@@ -3,6 +3,7 @@
 
 use crate::decision::GRID_CELL_SIZES;
 use crate::error::Error;
+use crate::fast::Grid;
 
 /// Which heuristic decides keyframes when the caller does not.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -395,8 +396,9 @@ impl Config {
                 grid = g;
             }
         }
+        // the cells the detection grid has (`Grid`: partial cells count)
         let cells = |w: u32, h: u32, g: u16| {
-            f64::from(w.div_ceil(u32::from(g))) * f64::from(h.div_ceil(u32::from(g)))
+            Grid::new(w as usize, h as usize, g.into()).map_or(1.0, |g| (g.cols * g.rows) as f64)
         };
         let c = (cells(width, height, grid) / cells(rw, rh, d.grid_cell_px)).min(1.0);
         let count = |v: u16, min: u16| (libm::round(f64::from(v) * c) as u16).max(min);

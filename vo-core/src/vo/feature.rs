@@ -114,6 +114,34 @@ impl Feature {
         Some(residual)
     }
 
+    /// [`Feature::track`] from each of `candidates` (e.g. the points of an
+    /// epipolar segment when the plain prediction lost the feature): the
+    /// track with the lowest residual, or `None` (`self` is left as it was).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn track_best_of(
+        &mut self,
+        prev: &[Level; LEVELS],
+        cur: &[Level; LEVELS],
+        candidates: impl Iterator<Item = Vec2>,
+        top: usize,
+        klt: &KltSettings,
+        max_residual: f32,
+        anchor_px: f32,
+    ) -> Option<f32> {
+        let mut best: Option<(f32, Feature)> = None;
+        for cand in candidates {
+            let mut g = *self;
+            if let Some(r) = g.track(prev, cur, cand, top, klt, max_residual, anchor_px) {
+                if best.as_ref().is_none_or(|b| r < b.0) {
+                    best = Some((r, g));
+                }
+            }
+        }
+        let (r, g) = best?;
+        *self = g;
+        Some(r)
+    }
+
     pub(super) fn push_obs(&mut self, kf: u32, px: Vec2) {
         if self.n_obs as usize >= MAX_OBS {
             self.obs.copy_within(1.., 0);

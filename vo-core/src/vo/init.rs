@@ -179,19 +179,10 @@ impl<const K: usize> State<K> {
                 .filter(|((_, a), fi)| !**a && **fi)
             {
                 // a failed track is unchanged: try it from each candidate
-                let mut best: Option<(f32, Feature)> = None;
-                for cand in EpipolarCandidates::new(&cam, &t_k0, &f.px) {
-                    let mut g = *f;
-                    if let Some(r) = g.track(prev, cur, cand, top, &klt, maxr, anchor) {
-                        if best.as_ref().is_none_or(|b| r < b.0) {
-                            best = Some((r, g));
-                        }
-                    }
-                }
-                if let Some((_, g)) = best {
-                    *f = g;
-                    *a = true;
-                }
+                let cands = EpipolarCandidates::new(&cam, &t_k0, &f.px);
+                *a = f
+                    .track_best_of(prev, cur, cands, top, &klt, maxr, anchor)
+                    .is_some();
             }
         }
         let mut i = 0usize;

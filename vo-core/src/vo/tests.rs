@@ -475,10 +475,12 @@ fn forward_frame(k: usize, step: f64) -> (Se3, std::vec::Vec<u8>) {
     (gt, testscene::render(&testscene::camera(), &gt))
 }
 
-/// First tracking frame and resets over `frames` frames of forward motion.
+/// First tracking frame, seeds promoted to landmarks while tracking, and
+/// the run over `frames` frames of forward motion.
 fn forward_run(cfg: Config, frames: usize) -> (Option<usize>, usize, Run) {
     let mut vo = new_vo(cfg);
     let mut first = None;
+    let mut promoted = 0usize;
     let mut r = Run::default();
     for k in 0..frames {
         let (gt, img) = forward_frame(k, 0.12);
@@ -489,25 +491,27 @@ fn forward_run(cfg: Config, frames: usize) -> (Option<usize>, usize, Run) {
         r.resets += (rep.stage == Stage::Lost) as usize;
         if rep.stage == Stage::Tracking {
             first.get_or_insert(k);
+            promoted += rep.promoted as usize;
             r.est.push(rep.pose.translation);
             r.truth.push(gt.translation);
         }
     }
-    (first, r.resets, r)
+    (first, promoted, r)
 }
 
 #[test]
 fn forward_motion_initialises_by_parallax_within_five_frames() {
-    let (first, resets, r) = forward_run(fine_grid(), 30);
+    let (first, _, r) = forward_run(fine_grid(), 30);
     std::eprintln!(
-        "forward motion: tracking from frame {first:?}, {resets} resets, {} tracked",
+        "forward motion: tracking from frame {first:?}, {} resets, {} tracked",
+        r.resets,
         r.est.len()
     );
     assert!(
         first.is_some_and(|f| f <= 5),
         "first tracked frame {first:?}"
     );
-    assert_eq!(resets, 0);
+    assert_eq!(r.resets, 0);
     assert!(r.est.len() >= 24, "tracked {}", r.est.len());
     let e = ate(&r);
     assert!(e < 0.03, "ATE {e}");
@@ -633,41 +637,19 @@ fn rotation_only_motion_keeps_tracking_against_the_map() {
     assert!(r_off > 0 || t_off < tracked, "{t_off} {r_off}");
 }
 
-/// Seeds promoted to landmarks and the run over `frames` frames of the
-/// forward drive.
-fn forward_promotions(cfg: Config, frames: usize) -> (usize, Run) {
-    let mut vo = new_vo(cfg);
-    let mut promoted = 0usize;
-    let mut r = Run::default();
-    for k in 0..frames {
-        let (gt, img) = forward_frame(k, 0.12);
-        let view = ImageView::new(&img, 376, 240).unwrap();
-        let rep = vo
-            .process(view, k as f64 * 0.1, Decisions::HEURISTIC, Some(&gt))
-            .unwrap();
-        r.resets += (rep.stage == Stage::Lost) as usize;
-        if rep.stage == Stage::Tracking {
-            promoted += rep.promoted as usize;
-            r.est.push(rep.pose.translation);
-            r.truth.push(gt.translation);
-        }
-    }
-    (promoted, r)
-}
-
 /// Direct seed triangulation (and the anchor view in the structure
 /// refinement) on the forward drive: seeds become landmarks once their
 /// rays span the angle, more of them than the filter alone promotes, and
 /// the drive keeps tracking as accurately.
 #[test]
 fn forward_drive_with_direct_seed_triangulation() {
-    let (base, rb) = forward_promotions(fine_grid(), 30);
+    let (_, base, rb) = forward_run(fine_grid(), 30);
     let cfg = Config {
         seed_triangulation_deg: 3.0,
         structure_anchor_view: true,
         ..fine_grid()
     };
-    let (direct, r) = forward_promotions(cfg, 30);
+    let (_, direct, r) = forward_run(cfg, 30);
     std::eprintln!(
         "forward drive: promoted {base} (filter) -> {direct} (direct), tracked {} -> {}",
         rb.est.len(),

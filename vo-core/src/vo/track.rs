@@ -108,18 +108,9 @@ impl<const K: usize> State<K> {
                         (f.seed.mu - sd).max(0.0),
                         (f.seed.mu + sd).min(f.seed.z_range),
                     );
-                    let mut best: Option<(f32, super::feature::Feature)> = None;
-                    for cand in EpipolarCandidates::along(&cam, &t_cr, f.seed.bearing, lo, hi) {
-                        let mut g = *f;
-                        if let Some(r) = g.track(prev, cur, cand, top, &klt, maxr, anchor) {
-                            if best.as_ref().is_none_or(|b| r < b.0) {
-                                best = Some((r, g));
-                            }
-                        }
-                    }
-                    match best {
-                        Some((r, g)) => {
-                            *f = g;
+                    let cands = EpipolarCandidates::along(&cam, &t_cr, f.seed.bearing, lo, hi);
+                    match f.track_best_of(prev, cur, cands, top, &klt, maxr, anchor) {
+                        Some(r) => {
                             res_sum += r as f64;
                             res_n += 1;
                             true
