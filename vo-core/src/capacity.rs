@@ -12,3 +12,8 @@ pub const MAX_OBS: usize = 4;
 pub const RELOC_KEYFRAMES: usize = 3;
 /// Landmarks stored per relocalisation keyframe.
 pub const RELOC_FEATURES: usize = 80;
+
+/// Largest bundle adjustment window (keyframe poses, fixed and free).
+pub const BA_MAX_POSES: usize = 5;
+/// Largest number of free poses in a bundle adjustment window.
+pub const BA_MAX_FREE: usize = BA_MAX_POSES - 1;

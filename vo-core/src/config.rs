@@ -97,6 +97,15 @@ pub struct Config {
     /// the keyframe window's last observations alone span only a few frames
     /// of baseline when keyframes come every frame or two.
     pub structure_anchor_view: bool,
+    /// Windowed bundle adjustment at each keyframe: Levenberg-Marquardt
+    /// iterations over the last `local_ba_keyframes` keyframe poses and
+    /// the landmarks they observe (0 = off; `local_ba.rs`).
+    pub local_ba_iterations: u8,
+    /// Keyframes in the bundle adjustment window (2 to
+    /// `local_ba::BA_MAX_POSES`), the oldest `local_ba_fixed` held.
+    pub local_ba_keyframes: u8,
+    /// Oldest keyframes of the window held fixed (the gauge; at least 1).
+    pub local_ba_fixed: u8,
     /// Ground-truth initialisation: a track is well conditioned when its
     /// rotation-compensated triangulation angle reaches this (degrees); the
     /// map is built as soon as `init_min_features` tracks are. Parallax, not
@@ -204,6 +213,9 @@ impl Default for Config {
             structure_iterations: 5,
             structure_min_parallax_deg: 3.0,
             structure_anchor_view: false,
+            local_ba_iterations: 0,
+            local_ba_keyframes: 5,
+            local_ba_fixed: 1,
             init_min_parallax_deg: 1.5,
             init_min_disparity_px: 25.0,
             two_view_min_disparity_px: 20.0,
@@ -474,6 +486,13 @@ impl Config {
             }
             "structure_min_parallax_deg" => self.structure_min_parallax_deg = value,
             "structure_anchor_view" => self.structure_anchor_view = value != 0.0,
+            "local_ba_iterations" => {
+                self.local_ba_iterations = int::<u8>("local_ba_iterations", value)?
+            }
+            "local_ba_keyframes" => {
+                self.local_ba_keyframes = int::<u8>("local_ba_keyframes", value)?
+            }
+            "local_ba_fixed" => self.local_ba_fixed = int::<u8>("local_ba_fixed", value)?,
             "init_min_parallax_deg" => self.init_min_parallax_deg = value,
             "init_min_disparity_px" => self.init_min_disparity_px = value,
             "two_view_min_disparity_px" => self.two_view_min_disparity_px = value,
@@ -530,6 +549,9 @@ impl Config {
         "max_keyframes",
         "structure_iterations",
         "structure_anchor_view",
+        "local_ba_iterations",
+        "local_ba_keyframes",
+        "local_ba_fixed",
         "init_min_parallax_deg",
         "init_min_disparity_px",
         "two_view_min_disparity_px",
@@ -609,6 +631,21 @@ impl Config {
             self.max_features,
             8,
             MAX_FEATURES as u32,
+        )?;
+        int(
+            self.local_ba_keyframes >= 2
+                && self.local_ba_keyframes as usize <= crate::capacity::BA_MAX_POSES,
+            "local_ba_keyframes",
+            self.local_ba_keyframes.into(),
+            2,
+            crate::capacity::BA_MAX_POSES as u32,
+        )?;
+        int(
+            self.local_ba_fixed >= 1 && self.local_ba_fixed < self.local_ba_keyframes,
+            "local_ba_fixed",
+            self.local_ba_fixed.into(),
+            1,
+            (self.local_ba_keyframes as u32).saturating_sub(1),
         )?;
         int(
             self.max_keyframes >= 2 && self.max_keyframes as usize <= MAX_KEYFRAMES,

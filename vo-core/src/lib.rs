@@ -45,6 +45,7 @@ pub mod heuristic;
 pub mod homography;
 pub mod image;
 pub mod linalg;
+pub mod local_ba;
 pub mod optimize;
 pub mod patch;
 pub mod pnp;

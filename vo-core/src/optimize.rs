@@ -108,6 +108,15 @@ impl PoseBlock<6> for FullPose {
     }
 }
 
+/// Jacobian (with respect to the left perturbation `exp(xi) * T_cam_world`,
+/// translation first) of one residual coordinate `uv - project(pc)`, given
+/// row `(a, b, c)` of the projection Jacobian at the camera point `pc`:
+/// the pose block of the windowed bundle adjustment.
+#[inline]
+pub fn pose_jacobian_row(a: f64, b: f64, c: f64, pc: &Vec3) -> [f64; 6] {
+    FullPose::row(a, b, c, pc)
+}
+
 /// The rotation about the camera centre.
 struct RotationOnly;
 

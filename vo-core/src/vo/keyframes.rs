@@ -140,6 +140,7 @@ impl<const K: usize> State<K> {
             }
         }
         self.refine_structure();
+        self.adjust_window();
         self.finish_keyframe(cur, grid_px);
     }
 

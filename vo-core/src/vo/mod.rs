@@ -26,6 +26,7 @@ mod state;
 #[cfg(test)]
 mod tests;
 mod track;
+mod window_ba;
 
 use crate::camera::Camera;
 use crate::config::Config;

@@ -1,0 +1,125 @@
+//! The keyframe window's bundle adjustment (`Config::local_ba_iterations`):
+//! the last keyframes' poses and the landmarks they observe refined
+//! together at each new keyframe (`crate::local_ba`).
+
+use heapless::Vec as HVec;
+
+use crate::capacity::{BA_MAX_POSES, MAX_OBS};
+use crate::geometry::{Se3, Vec2, Vec3};
+use crate::local_ba::{bundle_adjust, BaSettings, BaStructure};
+
+use super::feature::{Feature, Kind};
+use super::state::State;
+
+/// The landmarks of the feature list, with their observations in the
+/// window's keyframes (`ids`, oldest first).
+struct Window<'a> {
+    features: &'a mut [Feature],
+    ids: &'a [u32],
+}
+
+impl BaStructure for Window<'_> {
+    fn len(&self) -> usize {
+        self.features.len()
+    }
+
+    fn point(&self, i: usize) -> Vec3 {
+        self.features.get(i).map(|f| f.point).unwrap_or_default()
+    }
+
+    fn set_point(&mut self, i: usize, p: Vec3) {
+        if let Some(f) = self.features.get_mut(i) {
+            f.point = p;
+        }
+    }
+
+    fn observations(&self, i: usize, out: &mut HVec<(usize, Vec2), MAX_OBS>) {
+        let Some(f) = self.features.get(i) else {
+            return;
+        };
+        if f.kind != Kind::Landmark {
+            return;
+        }
+        for o in f.obs.iter().take(f.n_obs as usize) {
+            if let Some(slot) = self.ids.iter().position(|&id| id == o.kf) {
+                let _ = out.push((slot, o.px));
+            }
+        }
+    }
+}
+
+impl<const K: usize> State<K> {
+    /// Bundle-adjust the newest keyframes (the current frame is the newest)
+    /// and their landmarks; the frame's pose and the seeds anchored in a
+    /// moved keyframe follow.
+    pub(super) fn adjust_window(&mut self) {
+        let iterations = self.cfg.local_ba_iterations as u32;
+        if iterations == 0 {
+            return;
+        }
+        let want = (self.cfg.local_ba_keyframes as usize).min(BA_MAX_POSES);
+        let fixed = self.cfg.local_ba_fixed.max(1) as usize;
+        // the newest `want` keyframes by id, oldest first
+        let mut picked: HVec<(u32, usize), BA_MAX_POSES> = HVec::new();
+        for (i, k) in self.keyframes.iter().enumerate() {
+            if picked.len() < want {
+                let _ = picked.push((k.id, i));
+            } else if let Some(m) = (0..picked.len()).min_by_key(|&j| picked[j].0) {
+                if picked[m].0 < k.id {
+                    picked[m] = (k.id, i);
+                }
+            }
+        }
+        picked.sort_unstable_by_key(|p| p.0);
+        let n = picked.len();
+        if n <= fixed {
+            return;
+        }
+        let mut ids = [0u32; BA_MAX_POSES];
+        let mut poses = [Se3::identity(); BA_MAX_POSES];
+        for (s, (id, i)) in picked.iter().enumerate() {
+            ids[s] = *id;
+            poses[s] = self.keyframes[*i].pose.inverse();
+        }
+        let settings = BaSettings {
+            iterations,
+            huber_px: self.cfg.huber_px,
+            cut_px: self.cfg.outlier_px,
+            fixed,
+        };
+        let mut window = Window {
+            features: &mut self.features,
+            ids: &ids[..n],
+        };
+        let Some(_summary) = bundle_adjust(&self.cam, &mut poses[..n], &mut window, &settings)
+        else {
+            return;
+        };
+        crate::trace!(
+            "frame {} window ba: {} points, cost {:.1} -> {:.1} in {} steps",
+            self.frame,
+            _summary.points,
+            _summary.cost_before,
+            _summary.cost_after,
+            _summary.steps
+        );
+        let current = self.frame;
+        for (s, (_, i)) in picked.iter().enumerate().skip(fixed) {
+            let new = poses[s].inverse();
+            let Some(k) = self.keyframes.get_mut(*i) else {
+                continue;
+            };
+            let old = k.pose;
+            k.pose = new;
+            // seeds keep a copy of their reference keyframe's pose
+            for f in self.features.iter_mut() {
+                if f.kind == Kind::Seed && f.seed.t_w_ref == old {
+                    f.seed.t_w_ref = new;
+                }
+            }
+            if k.frame == current {
+                self.pose = new;
+            }
+        }
+    }
+}
