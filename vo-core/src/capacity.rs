@@ -15,5 +15,6 @@ pub const RELOC_FEATURES: usize = 80;
 
 /// Largest bundle adjustment window (keyframe poses, fixed and free).
 pub const BA_MAX_POSES: usize = 5;
-/// Largest number of free poses in a bundle adjustment window.
-pub const BA_MAX_FREE: usize = BA_MAX_POSES - 1;
+/// Largest number of free poses in a bundle adjustment window (the
+/// reduced system is `6 * BA_MAX_FREE` wide, on the stack).
+pub const BA_MAX_FREE: usize = 2;

@@ -98,14 +98,17 @@ pub struct Config {
     /// of baseline when keyframes come every frame or two.
     pub structure_anchor_view: bool,
     /// Windowed bundle adjustment at each keyframe: Levenberg-Marquardt
-    /// iterations over the last `local_ba_keyframes` keyframe poses and
-    /// the landmarks they observe (0 = off; `local_ba.rs`).
+    /// iterations over the newest `local_ba_free` keyframe poses and the
+    /// landmarks they observe, held by the older keyframes of a full window
+    /// of `local_ba_keyframes` (0 = off; `local_ba.rs`).
     pub local_ba_iterations: u8,
     /// Keyframes in the bundle adjustment window (2 to
-    /// `local_ba::BA_MAX_POSES`), the oldest `local_ba_fixed` held.
+    /// `capacity::BA_MAX_POSES`).
     pub local_ba_keyframes: u8,
-    /// Oldest keyframes of the window held fixed (the gauge; at least 1).
-    pub local_ba_fixed: u8,
+    /// The newest keyframe poses of the window that are adjusted (1 to
+    /// `capacity::BA_MAX_FREE`, fewer than `local_ba_keyframes`); the older
+    /// ones are held and fix the gauge and the map's scale.
+    pub local_ba_free: u8,
     /// Ground-truth initialisation: a track is well conditioned when its
     /// rotation-compensated triangulation angle reaches this (degrees); the
     /// map is built as soon as `init_min_features` tracks are. Parallax, not
@@ -145,6 +148,12 @@ pub struct Config {
     /// from candidates along its epipolar segment (inverse depth within three
     /// deviations of its mean), the lowest KLT residual winning.
     pub seed_epipolar_search: bool,
+    /// Own (two-view) initialisation: when zero flow loses most tracks in
+    /// the first frame after detection, look for each lost one along the
+    /// line it would move on under forward translation (away from the
+    /// principal point), as the ground-truth initialisation does along the
+    /// known epipolar line; the two-view fit then checks the geometry.
+    pub init_forward_search: bool,
     /// Direct seed triangulation ([`crate::vo`]'s `seed_triangulation`): a
     /// seed whose reference ray and current ray span at least this angle
     /// (degrees) is triangulated from the two views and made a landmark
@@ -213,9 +222,9 @@ impl Default for Config {
             structure_iterations: 5,
             structure_min_parallax_deg: 3.0,
             structure_anchor_view: false,
-            local_ba_iterations: 0,
+            local_ba_iterations: 5,
             local_ba_keyframes: 5,
-            local_ba_fixed: 1,
+            local_ba_free: 1,
             init_min_parallax_deg: 1.5,
             init_min_disparity_px: 25.0,
             two_view_min_disparity_px: 20.0,
@@ -227,6 +236,7 @@ impl Default for Config {
             seed_max_rel_sigma: 0.1,
             seed_epipolar_px: 3.0,
             seed_epipolar_search: false,
+            init_forward_search: false,
             seed_triangulation_deg: 0.0,
             seed_triangulation_px: 2.0,
             min_image_std: 3.0,
@@ -492,7 +502,7 @@ impl Config {
             "local_ba_keyframes" => {
                 self.local_ba_keyframes = int::<u8>("local_ba_keyframes", value)?
             }
-            "local_ba_fixed" => self.local_ba_fixed = int::<u8>("local_ba_fixed", value)?,
+            "local_ba_free" => self.local_ba_free = int::<u8>("local_ba_free", value)?,
             "init_min_parallax_deg" => self.init_min_parallax_deg = value,
             "init_min_disparity_px" => self.init_min_disparity_px = value,
             "two_view_min_disparity_px" => self.two_view_min_disparity_px = value,
@@ -504,6 +514,7 @@ impl Config {
             "seed_max_rel_sigma" => self.seed_max_rel_sigma = value,
             "seed_epipolar_px" => self.seed_epipolar_px = value,
             "seed_epipolar_search" => self.seed_epipolar_search = value != 0.0,
+            "init_forward_search" => self.init_forward_search = value != 0.0,
             "seed_triangulation_deg" => self.seed_triangulation_deg = value,
             "seed_triangulation_px" => self.seed_triangulation_px = value,
             "min_image_std" => self.min_image_std = value as f32,
@@ -551,7 +562,7 @@ impl Config {
         "structure_anchor_view",
         "local_ba_iterations",
         "local_ba_keyframes",
-        "local_ba_fixed",
+        "local_ba_free",
         "init_min_parallax_deg",
         "init_min_disparity_px",
         "two_view_min_disparity_px",
@@ -561,6 +572,7 @@ impl Config {
         "seed_convergence_ratio",
         "seed_max_outliers",
         "seed_epipolar_search",
+        "init_forward_search",
         "seed_triangulation_deg",
         "seed_triangulation_px",
         "min_image_std",
@@ -641,11 +653,14 @@ impl Config {
             crate::capacity::BA_MAX_POSES as u32,
         )?;
         int(
-            self.local_ba_fixed >= 1 && self.local_ba_fixed < self.local_ba_keyframes,
-            "local_ba_fixed",
-            self.local_ba_fixed.into(),
+            self.local_ba_free >= 1
+                && (self.local_ba_free as usize) <= crate::capacity::BA_MAX_FREE
+                && self.local_ba_free < self.local_ba_keyframes,
+            "local_ba_free",
+            self.local_ba_free.into(),
             1,
-            (self.local_ba_keyframes as u32).saturating_sub(1),
+            (crate::capacity::BA_MAX_FREE as u32)
+                .min((self.local_ba_keyframes as u32).saturating_sub(1)),
         )?;
         int(
             self.max_keyframes >= 2 && self.max_keyframes as usize <= MAX_KEYFRAMES,
@@ -738,7 +753,10 @@ mod tests {
         for f in Config::FIELDS {
             let mut d = Config::default();
             assert!(
-                d.set(f, 0.0).is_ok() || d.set(f, 30.0).is_ok() || d.set(f, 3.0).is_ok(),
+                d.set(f, 0.0).is_ok()
+                    || d.set(f, 30.0).is_ok()
+                    || d.set(f, 3.0).is_ok()
+                    || d.set(f, 1.0).is_ok(),
                 "{f}"
             );
         }

@@ -43,6 +43,15 @@ impl<'a> EpipolarCandidates<'a> {
         Self::along(cam, t_k0, ray, 0.0, 1.0 / EPIPOLAR_MIN_DEPTH)
     }
 
+    /// The candidates of pixel `px` under the forward-translation hypothesis
+    /// `t_k0` (a unit step along the optical axis) up to twice its distance
+    /// from the principal point: the inverse depth at which the unit ray
+    /// halves its depth.
+    fn forward(cam: &'a crate::camera::Camera, t_k0: &'a Se3, px: &crate::geometry::Vec2) -> Self {
+        let ray = cam.unproject(px).unwrap_or_else(Vec3::zeros);
+        Self::along(cam, t_k0, ray, 0.0, 0.5 * ray.z.max(0.0))
+    }
+
     /// The candidates of the unit `ray` (reference frame) at inverse depths
     /// `rho_lo..=rho_hi`.
     pub(super) fn along(
@@ -149,8 +158,15 @@ impl<const K: usize> State<K> {
         // periphery tens of pixels), the lost tracks are looked for along
         // their epipolar lines. Only then, so slow motion keeps the tracks
         // plain KLT gives it.
+        // Own initialisation has no motion: the hypothesis is forward
+        // translation (the epipolar lines run out from the principal point;
+        // its length only scales the inverse depths sampled).
         let t_k0 = match (own, self.init_gt, gt) {
             (false, Some(gt0), Some(gt)) => Some(gt.inverse() * gt0),
+            (true, _, _) if self.cfg.init_forward_search => Some(Se3::new(
+                crate::geometry::So3::identity(),
+                Vec3::new(0.0, 0.0, -1.0),
+            )),
             _ => None,
         };
         let mut alive = [false; MAX_FEATURES];
@@ -179,7 +195,11 @@ impl<const K: usize> State<K> {
                 .filter(|((_, a), fi)| !**a && **fi)
             {
                 // a failed track is unchanged: try it from each candidate
-                let cands = EpipolarCandidates::new(&cam, &t_k0, &f.px);
+                let cands = if own {
+                    EpipolarCandidates::forward(&cam, &t_k0, &f.px)
+                } else {
+                    EpipolarCandidates::new(&cam, &t_k0, &f.px)
+                };
                 *a = f
                     .track_best_of(prev, cur, cands, top, &klt, maxr, anchor)
                     .is_some();

@@ -58,7 +58,7 @@ impl<const K: usize> State<K> {
             return;
         }
         let want = (self.cfg.local_ba_keyframes as usize).min(BA_MAX_POSES);
-        let fixed = self.cfg.local_ba_fixed.max(1) as usize;
+        let free = self.cfg.local_ba_free.max(1) as usize;
         // the newest `want` keyframes by id, oldest first
         let mut picked: HVec<(u32, usize), BA_MAX_POSES> = HVec::new();
         for (i, k) in self.keyframes.iter().enumerate() {
@@ -71,10 +71,15 @@ impl<const K: usize> State<K> {
             }
         }
         picked.sort_unstable_by_key(|p| p.0);
+        // Only a full window: with fewer held keyframes (just after the
+        // initialisation) the map's scale rests on one or two views and the
+        // adjustment lets it wander (the real KITTI 07 slice drifts to
+        // 0.39 m ATE adjusting from two keyframes on, 0.29 m from five).
         let n = picked.len();
-        if n <= fixed {
+        if n < want || n < 2 {
             return;
         }
+        let fixed = n.saturating_sub(free).max(1);
         let mut ids = [0u32; BA_MAX_POSES];
         let mut poses = [Se3::identity(); BA_MAX_POSES];
         for (s, (id, i)) in picked.iter().enumerate() {
@@ -91,7 +96,13 @@ impl<const K: usize> State<K> {
             features: &mut self.features,
             ids: &ids[..n],
         };
-        let Some(_summary) = bundle_adjust(&self.cam, &mut poses[..n], &mut window, &settings)
+        let Some(_summary) = bundle_adjust(
+            &self.cam,
+            &mut poses[..n],
+            &mut window,
+            &settings,
+            &mut self.pts,
+        )
         else {
             return;
         };
