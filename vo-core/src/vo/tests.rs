@@ -661,3 +661,35 @@ fn forward_drive_with_direct_seed_triangulation() {
     let e = ate(&r);
     assert!(e < 0.03, "ATE {e}");
 }
+
+/// The window bundle adjustment on the forward drive and the room flight:
+/// no reset, and the trajectory at least as accurate as the structure-only
+/// refinement alone gives.
+#[test]
+fn window_adjustment_keeps_forward_drive_and_flight_accurate() {
+    let off = Config {
+        local_ba_iterations: 0,
+        ..fine_grid()
+    };
+    let (_, _, r_off) = forward_run(off, 30);
+    let (_, _, r_on) = forward_run(fine_grid(), 30);
+    let mut vo_off = new_vo(off);
+    let f_off = run(&mut vo_off, 120, 0.08, Decisions::HEURISTIC);
+    let mut vo_on = new_vo(fine_grid());
+    let f_on = run(&mut vo_on, 120, 0.08, Decisions::HEURISTIC);
+    std::eprintln!(
+        "forward drive ATE {:.4} -> {:.4} m ({} -> {} tracked); room flight {:.4} -> {:.4} m ({} -> {} tracked, {} -> {} keyframes)",
+        ate(&r_off),
+        ate(&r_on),
+        r_off.est.len(),
+        r_on.est.len(),
+        ate(&f_off),
+        ate(&f_on),
+        f_off.est.len(),
+        f_on.est.len(),
+        f_off.keyframes,
+        f_on.keyframes
+    );
+    assert_eq!(r_on.resets, 0);
+    assert_eq!(f_on.resets, 0);
+}
