@@ -185,22 +185,31 @@ fn linearise(
     b
 }
 
-/// `hpp` damped by `lambda` on its diagonal, inverted; `None` if singular.
+/// `hpp` damped by `lambda` on its diagonal, inverted (closed form: the
+/// adjugate over the determinant); `None` unless positive definite.
 fn damped_inverse(hpp: &[[f64; 3]; 3], lambda: f64) -> Option<[[f64; 3]; 3]> {
-    let mut a = *hpp;
-    for (k, row) in a.iter_mut().enumerate() {
-        row[k] = row[k] * (1.0 + lambda) + 1e-9;
+    let d = |k: usize| hpp[k][k] * (1.0 + lambda) + 1e-9;
+    let (a, b, c) = (d(0), d(1), d(2));
+    let (x, y, z) = (hpp[0][1], hpp[0][2], hpp[1][2]);
+    // cofactors of the symmetric matrix [[a x y] [x b z] [y z c]]
+    let c00 = b * c - z * z;
+    let c01 = y * z - x * c;
+    let c02 = x * z - b * y;
+    let det = a * c00 + x * c01 + y * c02;
+    // Sylvester's criterion: leading minors positive
+    if !(a > 0.0 && a * b - x * x > 0.0 && det > 1e-18 * (a * b * c).abs()) {
+        return None;
     }
-    let mut inv = [[0.0f64; 3]; 3];
-    for col in 0..3 {
-        let mut e = [0.0f64; 3];
-        e[col] = 1.0;
-        let x = solve_spd(&a, &e)?;
-        for row in 0..3 {
-            inv[row][col] = x[row];
-        }
-    }
-    Some(inv)
+    let c11 = a * c - y * y;
+    let c12 = x * y - a * z;
+    let c22 = a * b - x * x;
+    let i = 1.0 / det;
+    let inv = [
+        [c00 * i, c01 * i, c02 * i],
+        [c01 * i, c11 * i, c12 * i],
+        [c02 * i, c12 * i, c22 * i],
+    ];
+    inv.iter().flatten().all(|v| v.is_finite()).then_some(inv)
 }
 
 fn mat3_vec(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
@@ -366,11 +375,13 @@ pub fn bundle_adjust<S: BaStructure>(
             }
             poses.copy_from_slice(&cand[..n]);
             let step2: f64 = dxc.iter().map(|v| v * v).sum();
+            // converged: the step no longer lowers the cost measurably
+            let done = step2 < 1e-18 || cost - c_new <= 1e-4 * cost;
             cost = c_new;
             steps += 1;
             lambda = (lambda * 0.1).max(1e-7);
             accepted = true;
-            if step2 < 1e-18 {
+            if done {
                 return Some(BaSummary {
                     cost_before,
                     cost_after: cost,
