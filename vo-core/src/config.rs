@@ -154,6 +154,10 @@ pub struct Config {
     /// principal point), as the ground-truth initialisation does along the
     /// known epipolar line; the two-view fit then checks the geometry.
     pub init_forward_search: bool,
+    /// Own initialisation: the two-view fit tells its candidate poses apart
+    /// on the points with at least this parallax (degrees; 0: on every
+    /// triangulated point). See `twoview::TwoViewConfig::ambiguity_parallax`.
+    pub two_view_ambiguity_deg: f64,
     /// Direct seed triangulation ([`crate::vo`]'s `seed_triangulation`): a
     /// seed whose reference ray and current ray span at least this angle
     /// (degrees) is triangulated from the two views and made a landmark
@@ -236,7 +240,8 @@ impl Default for Config {
             seed_max_rel_sigma: 0.1,
             seed_epipolar_px: 3.0,
             seed_epipolar_search: false,
-            init_forward_search: false,
+            init_forward_search: true,
+            two_view_ambiguity_deg: 0.5,
             seed_triangulation_deg: 0.0,
             seed_triangulation_px: 2.0,
             min_image_std: 3.0,
@@ -515,6 +520,7 @@ impl Config {
             "seed_epipolar_px" => self.seed_epipolar_px = value,
             "seed_epipolar_search" => self.seed_epipolar_search = value != 0.0,
             "init_forward_search" => self.init_forward_search = value != 0.0,
+            "two_view_ambiguity_deg" => self.two_view_ambiguity_deg = value,
             "seed_triangulation_deg" => self.seed_triangulation_deg = value,
             "seed_triangulation_px" => self.seed_triangulation_px = value,
             "min_image_std" => self.min_image_std = value as f32,
@@ -573,6 +579,7 @@ impl Config {
         "seed_max_outliers",
         "seed_epipolar_search",
         "init_forward_search",
+        "two_view_ambiguity_deg",
         "seed_triangulation_deg",
         "seed_triangulation_px",
         "min_image_std",
@@ -689,6 +696,7 @@ impl Config {
             ("init_min_parallax_deg", self.init_min_parallax_deg),
             ("init_min_disparity_px", self.init_min_disparity_px),
             ("two_view_min_disparity_px", self.two_view_min_disparity_px),
+            ("two_view_ambiguity_deg", self.two_view_ambiguity_deg),
             (
                 "structure_min_parallax_deg",
                 self.structure_min_parallax_deg,

@@ -54,6 +54,10 @@ pub struct TwoViewConfig {
     pub homography_bias: f64,
     /// Median parallax of the triangulated points must reach this.
     pub min_parallax: f64,
+    /// The ambiguity test compares the candidates on the points with at
+    /// least this parallax (at or below `min_point_parallax`: on all the
+    /// points that triangulate).
+    pub ambiguity_parallax: f64,
     /// A point counts as triangulated only with at least this parallax.
     pub min_point_parallax: f64,
     /// Largest angle between a bearing and its triangulated point.
@@ -102,6 +106,7 @@ impl TwoViewConfig {
             sigma,
             homography_bias: 0.0,
             min_parallax: 1.0f64.to_radians(),
+            ambiguity_parallax: 0.0,
             min_point_parallax: 0.05f64.to_radians(),
             max_reprojection: 2.0 * libm::sqrt(CHI2_2DOF) * sigma,
             min_triangulated: 30,
@@ -115,6 +120,7 @@ impl TwoViewConfig {
         let ok = pos(self.sigma)
             && self.homography_bias.is_finite()
             && self.min_parallax.is_finite()
+            && self.ambiguity_parallax.is_finite()
             && self.min_point_parallax.is_finite()
             && pos(self.max_reprojection)
             && (0.0..=1.0).contains(&self.min_triangulated_ratio)
@@ -170,15 +176,23 @@ fn gric(n: usize, d: f64, k: f64, sigma: f64, residual: impl Fn(usize) -> f64) -
     g + libm::log(GRIC_DATA_DIM) * d * nf + libm::log(GRIC_DATA_DIM * nf) * k
 }
 
-/// Points of the flagged pairs that triangulate well under `pose`.
-fn count_good(pose: &Se3, a: &[Vec3], b: &[Vec3], mask: &[bool], cfg: &TwoViewConfig) -> usize {
+/// Points of the flagged pairs that triangulate well under `pose` with at
+/// least `min_parallax`.
+fn count_good(
+    pose: &Se3,
+    a: &[Vec3],
+    b: &[Vec3],
+    mask: &[bool],
+    min_parallax: f64,
+    cfg: &TwoViewConfig,
+) -> usize {
     a.iter()
         .zip(b.iter())
         .zip(mask.iter())
         .filter(|(_, &m)| m)
         .filter(|((fa, fb), _)| {
             triangulate_midpoint(pose, fa, fb)
-                .is_some_and(|t| t.is_good(cfg.min_point_parallax, cfg.max_reprojection))
+                .is_some_and(|t| t.is_good(min_parallax, cfg.max_reprojection))
         })
         .count()
 }
@@ -223,12 +237,32 @@ fn select_pose(
     let mut best = (0usize, None::<Se3>);
     let mut second = 0usize;
     for c in cands {
-        let n = count_good(c, a, b, mask, cfg);
+        let n = count_good(c, a, b, mask, cfg.min_point_parallax, cfg);
         if n > best.0 {
             second = best.0;
             best = (n, Some(*c));
         } else if n > second {
             second = n;
+        }
+    }
+    // Points with little parallax lie in front of the cameras under the
+    // sign-flipped translation too (a point near infinity is in front of
+    // any translation): under forward motion, where most points sit near
+    // the focus of expansion, they make every solution look ambiguous.
+    // With `ambiguity_parallax` above the points' minimum, only the points
+    // that can tell the candidates apart are compared.
+    if cfg.ambiguity_parallax > cfg.min_point_parallax {
+        let (mut b_wide, mut s_wide) = (0usize, 0usize);
+        for c in cands {
+            let n = count_good(c, a, b, mask, cfg.ambiguity_parallax, cfg);
+            if best.1.is_some_and(|p| p == *c) {
+                b_wide = n;
+            } else {
+                s_wide = s_wide.max(n);
+            }
+        }
+        if b_wide > 0 {
+            second = (s_wide as f64 * best.0 as f64 / b_wide as f64) as usize;
         }
     }
     let pose = best.1.ok_or(Error::TooFewTriangulated)?;

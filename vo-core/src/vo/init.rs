@@ -376,7 +376,8 @@ impl<const K: usize> State<K> {
             *sb = b;
             m += 1;
         }
-        let cfg = TwoViewConfig::from_pixel_sigma(self.cfg.seed_px_noise, self.cam.fx);
+        let mut cfg = TwoViewConfig::from_pixel_sigma(self.cfg.seed_px_noise, self.cam.fx);
+        cfg.ambiguity_parallax = self.cfg.two_view_ambiguity_deg.to_radians();
         let mut mask = [false; MAX_FEATURES];
         let r = two_view_init(
             self.bear_a.get(..m)?,
@@ -385,8 +386,9 @@ impl<const K: usize> State<K> {
             &mut self.rng,
             mask.get_mut(..m)?,
             self.pts.get_mut(..m)?,
-        )
-        .ok()?;
+        );
+        crate::trace!("frame {} two-view on {}: {:?}", self.frame, m, r.as_ref().err());
+        let r = r.ok()?;
         let mut n_ok = 0usize;
         for i in 0..m {
             let (Some(&inl), Some(p)) = (mask.get(i), self.pts.get(i)) else {

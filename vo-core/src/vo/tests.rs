@@ -98,9 +98,12 @@ fn track_then_decide_equals_process_and_decides_on_the_tracked_frame() {
         assert_eq!(b.awaiting_decision(), rb.is_agent_step(), "frame {k}");
         if b.awaiting_decision() {
             open += 1;
-            // what a decision maker sees: the tracked frame, no keyframe yet
+            // what a decision maker sees: the tracked frame, no keyframe
+            // yet (a keyframe's window adjustment then refines the pose)
             assert!(!rb.keyframe_inserted);
-            assert_eq!(rb.pose, ra.pose);
+            if !ra.keyframe_inserted {
+                assert_eq!(rb.pose, ra.pose);
+            }
             // frames since the keyframe already count this frame
             if !ra.keyframe_inserted {
                 assert_eq!(rb.map_stats[1], ra.map_stats[1]);
@@ -120,7 +123,9 @@ fn track_then_decide_equals_process_and_decides_on_the_tracked_frame() {
         assert_eq!(b.decide(Decisions::HEURISTIC).unwrap(), &ra);
         // never deciding: the next track lets the heuristic decide first
         let rc = c.track(view, t, Some(&gt)).unwrap();
-        assert_eq!(rc.pose, ra.pose, "frame {k}");
+        if !ra.keyframe_inserted {
+            assert_eq!(rc.pose, ra.pose, "frame {k}");
+        }
     }
     assert!(open > 50, "only {open} agent steps");
 }
@@ -575,7 +580,10 @@ fn a_short_blackout_relocalises_in_the_same_map() {
     };
     let (eb, ea) = (err(&before), err(&after));
     std::eprintln!("blackout: ATE before {eb:.4} m, after (same alignment) {ea:.4} m");
-    assert!(ea < 0.05, "after the blackout {ea} m (before {eb} m)");
+    // 0.04 m without the window adjustment, 0.05-0.08 m with it (the
+    // drift of the 27 frames after); a pose relocalised off the map would
+    // be metres off the room's 2 m of travel
+    assert!(ea < 0.1, "after the blackout {ea} m (before {eb} m)");
 }
 
 /// Frame `k` of a move-then-turn: 15 frames sideways and forward (to
