@@ -47,19 +47,6 @@ pub const STORAGE_BYTES: usize = vo_core::storage_bytes(MAX_WIDTH, MAX_HEIGHT);
 /// the pixels into the VO's pyramid storage instead).
 pub const FRAME_RECORD_MAX: usize = MAX_FRAME_PIXELS + FRAME_PAYLOAD_OVERHEAD + RECORD_OVERHEAD;
 
-/// The VO configuration of the onboard loop for `width x height` frames:
-/// the defaults sized for them ([`Config::for_image`]) without the window
-/// bundle adjustment. In `f64` on a single-precision FPU the adjustment
-/// costs about 17 M instructions per keyframe on the Cortex-M7 (KITTI 07
-/// at 320x240: 31.3 M instead of 15.0 M per frame), twice the 16 M budget;
-/// `local_ba_iterations=5` turns it on (companion computers, the host).
-pub fn onboard_config(width: u32, height: u32) -> Config {
-    Config {
-        local_ba_iterations: 0,
-        ..Config::for_image(width, height)
-    }
-}
-
 /// The weight storage of a blob, from its header.
 pub fn blob_quantisation(blob: &[u8]) -> Result<Quantisation, Error> {
     agent_core::blob::read_header(blob)

@@ -166,14 +166,14 @@ pub fn run_host(replay: &[u8], blob: &[u8], config: Config) -> Result<HostRun, E
     Ok(fw.finish(totals, memory))
 }
 
-/// The VO configuration the onboard loop runs a replay with
-/// ([`crate::firmware::onboard_config`] of its frames), as the Cortex-M7
-/// image builds it before its `NAME=VALUE` settings. An unreadable header
-/// is the reader's error.
+/// The VO configuration the onboard loop runs a replay with: the defaults
+/// sized for its frames ([`Config::for_image`]), as the Cortex-M7 image
+/// builds it before its `NAME=VALUE` settings. An unreadable header is the
+/// reader's error.
 pub fn replay_config(replay: &[u8]) -> Result<Config, Error> {
     let reader = ReplayReader::open(SliceSource::new(replay))?;
     let camera = reader.camera()?;
-    Ok(crate::firmware::onboard_config(camera.width, camera.height))
+    Ok(Config::for_image(camera.width, camera.height))
 }
 
 /// [`run_host`] with [`replay_config`]: the loop exactly as the Cortex-M7

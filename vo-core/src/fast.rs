@@ -197,9 +197,27 @@ fn has_arc9(m: u16) -> bool {
 /// `v.saturating_sub(c.saturating_add(t))` is `max(v - (c + t), 0)` and
 /// `c.saturating_sub(t).saturating_sub(v)` is `max((c - t) - v, 0)`: the
 /// same bright/dark tests and sums as the `i32` reference.
+///
+/// That holds where the passes run in SIMD lanes (x86-64, aarch64). A
+/// core without them (the Cortex-M7) runs the passes one pixel at a time:
+/// there the reference's per-pixel early exits are cheaper (a keyframe of
+/// KITTI 07 at 320x240 costs about 15 M more instructions with the
+/// passes), so it scores pixel by pixel with [`score_in_window`]. Both give
+/// the same scores.
 fn score_segment(rows: &[&[u8]; 7], xa: usize, threshold: u8, out: &mut [u16]) {
-    if !score_segment_into(rows, xa, threshold, out) {
-        out.fill(0);
+    if cfg!(any(target_arch = "x86_64", target_arch = "aarch64")) {
+        if !score_segment_into(rows, xa, threshold, out) {
+            out.fill(0);
+        }
+    } else {
+        score_segment_scalar(rows, xa, threshold, out);
+    }
+}
+
+/// [`score_segment`] pixel by pixel, with the reference's early exits.
+fn score_segment_scalar(rows: &[&[u8]; 7], xa: usize, threshold: u8, out: &mut [u16]) {
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = score_in_window(rows, xa + i, threshold);
     }
 }
 
@@ -652,10 +670,12 @@ mod tests {
                     let mut xa = 3;
                     while xa < w - 3 {
                         let n = (1 + rng.index(SEG)).min(w - 3 - xa);
-                        let mut out = [0u16; SEG];
-                        score_segment(&rows, xa, t, &mut out[..n]);
-                        for (i, &s) in out[..n].iter().enumerate() {
-                            assert_eq!(s, fast_score(&lv, xa + i, y, t), "{kind} {t} {y}");
+                        let (mut out, mut scalar) = ([0u16; SEG], [0u16; SEG]);
+                        assert!(score_segment_into(&rows, xa, t, &mut out[..n]));
+                        score_segment_scalar(&rows, xa, t, &mut scalar[..n]);
+                        for (i, (&s, &c)) in out[..n].iter().zip(&scalar[..n]).enumerate() {
+                            let want = fast_score(&lv, xa + i, y, t);
+                            assert_eq!((s, c), (want, want), "{kind} {t} {y}");
                         }
                         xa += n;
                     }

@@ -256,7 +256,7 @@ fn run() -> Result<(), Error> {
         blob_len,
         model::KIND
     );
-    let mut config = firmware_sim::firmware::onboard_config(camera.width, camera.height);
+    let mut config = Config::for_image(camera.width, camera.height);
     for &(name, v) in &settings {
         config.set(name, v).map_err(vo_core::Error::from)?;
         hprintln!("config: {} = {}", name, v);
