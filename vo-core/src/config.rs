@@ -154,6 +154,11 @@ pub struct Config {
     /// principal point), as the ground-truth initialisation does along the
     /// known epipolar line; the two-view fit then checks the geometry.
     pub init_forward_search: bool,
+    /// Depth filter: while fewer than twice `min_tracked` landmarks are
+    /// inliers, seeds are promoted at this many times the convergence
+    /// bounds (`seed_convergence_ratio` divided, `seed_max_rel_sigma`
+    /// multiplied; 1 = never relaxed).
+    pub seed_starving_relax: f64,
     /// Own initialisation: the two-view fit tells its candidate poses apart
     /// on the points with at least this parallax (degrees; 0: on every
     /// triangulated point). See `twoview::TwoViewConfig::ambiguity_parallax`.
@@ -227,7 +232,7 @@ impl Default for Config {
             structure_min_parallax_deg: 3.0,
             structure_anchor_view: false,
             local_ba_iterations: 5,
-            local_ba_keyframes: 5,
+            local_ba_keyframes: 4,
             local_ba_free: 1,
             init_min_parallax_deg: 1.5,
             init_min_disparity_px: 25.0,
@@ -241,6 +246,7 @@ impl Default for Config {
             seed_epipolar_px: 3.0,
             seed_epipolar_search: false,
             init_forward_search: true,
+            seed_starving_relax: 2.0,
             two_view_ambiguity_deg: 0.5,
             seed_triangulation_deg: 0.0,
             seed_triangulation_px: 2.0,
@@ -520,6 +526,7 @@ impl Config {
             "seed_epipolar_px" => self.seed_epipolar_px = value,
             "seed_epipolar_search" => self.seed_epipolar_search = value != 0.0,
             "init_forward_search" => self.init_forward_search = value != 0.0,
+            "seed_starving_relax" => self.seed_starving_relax = value,
             "two_view_ambiguity_deg" => self.two_view_ambiguity_deg = value,
             "seed_triangulation_deg" => self.seed_triangulation_deg = value,
             "seed_triangulation_px" => self.seed_triangulation_px = value,
@@ -579,6 +586,7 @@ impl Config {
         "seed_max_outliers",
         "seed_epipolar_search",
         "init_forward_search",
+        "seed_starving_relax",
         "two_view_ambiguity_deg",
         "seed_triangulation_deg",
         "seed_triangulation_px",
@@ -682,6 +690,7 @@ impl Config {
             ("seed_px_noise", self.seed_px_noise),
             ("seed_convergence_ratio", self.seed_convergence_ratio),
             ("seed_triangulation_px", self.seed_triangulation_px),
+            ("seed_starving_relax", self.seed_starving_relax),
         ] {
             check(v > 0.0 && v.is_finite(), field, v, Allowed::Positive)?;
         }

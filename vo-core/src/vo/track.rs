@@ -279,6 +279,16 @@ impl<const K: usize> State<K> {
         let max_out = self.cfg.seed_max_outliers;
         let rel = self.cfg.seed_max_rel_sigma;
         let epi = self.cfg.seed_epipolar_px;
+        // A map running short of landmarks (fewer than twice the tracking
+        // minimum) takes its most advanced seeds early, at `seed_starving_relax`
+        // times the convergence bounds: waiting for the strict bounds lets it
+        // starve within a few frames, a reset that loses the map.
+        let relax = if inliers < self.cfg.min_tracked.saturating_mul(2) {
+            self.cfg.seed_starving_relax.max(1.0)
+        } else {
+            1.0
+        };
+        let (ratio, rel) = (ratio / relax, rel * relax);
         let (mut promoted, mut dropped) = (0u16, 0u16);
         let tri_angle = self.cfg.seed_triangulation_deg.to_radians();
         let tri_px = self.cfg.seed_triangulation_px;

@@ -73,8 +73,9 @@ impl<const K: usize> State<K> {
         picked.sort_unstable_by_key(|p| p.0);
         // Only a full window: with fewer held keyframes (just after the
         // initialisation) the map's scale rests on one or two views and the
-        // adjustment lets it wander (the real KITTI 07 slice drifts to
-        // 0.39 m ATE adjusting from two keyframes on, 0.29 m from five).
+        // adjustment lets it wander (on the real KITTI 07 slice, with a
+        // window of five: 0.39 m ATE adjusting from two keyframes on,
+        // 0.29 m waiting for the full window).
         let n = picked.len();
         if n < want || n < 2 {
             return;
