@@ -28,7 +28,7 @@ const NC: usize = 6 * BA_MAX_FREE;
 /// The points and observations a bundle adjustment refines.
 pub trait BaStructure {
     /// Number of points.
-    fn len(&self) -> usize;
+    fn points(&self) -> usize;
     /// Point `i` (world frame).
     fn point(&self, i: usize) -> Vec3;
     /// Replace point `i`.
@@ -250,7 +250,10 @@ pub fn bundle_adjust<S: BaStructure>(
 ) -> Option<BaSummary> {
     let n = poses.len();
     let fixed = settings.fixed.max(1);
-    if n > BA_MAX_POSES || n <= fixed || n - fixed > BA_MAX_FREE || scratch.len() < structure.len()
+    if n > BA_MAX_POSES
+        || n <= fixed
+        || n - fixed > BA_MAX_FREE
+        || scratch.len() < structure.points()
     {
         return None;
     }
@@ -258,7 +261,7 @@ pub fn bundle_adjust<S: BaStructure>(
     let mut obs: HVec<(usize, Vec2), MAX_OBS> = HVec::new();
     let total_cost = |poses: &[Se3], st: &S, obs: &mut HVec<(usize, Vec2), MAX_OBS>| {
         let mut c = 0.0;
-        for i in 0..st.len() {
+        for i in 0..st.points() {
             obs.clear();
             st.observations(i, obs);
             c += point_cost(cam, poses, &st.point(i), obs, k, cut);
@@ -278,7 +281,7 @@ pub fn bundle_adjust<S: BaStructure>(
             let mut h = [[0.0f64; NC]; NC];
             let mut g = [0.0f64; NC];
             let mut used_points = 0usize;
-            for i in 0..structure.len() {
+            for i in 0..structure.points() {
                 obs.clear();
                 structure.observations(i, &mut obs);
                 let p = structure.point(i);
@@ -296,8 +299,9 @@ pub fn bundle_adjust<S: BaStructure>(
                     let mut hm = [[0.0f64; 3]; 6];
                     for a in 0..6 {
                         for c in 0..3 {
-                            hm[a][c] =
-                                hi[a][0] * hinv[0][c] + hi[a][1] * hinv[1][c] + hi[a][2] * hinv[2][c];
+                            hm[a][c] = hi[a][0] * hinv[0][c]
+                                + hi[a][1] * hinv[1][c]
+                                + hi[a][2] * hinv[2][c];
                         }
                         let ia = 6 * si + a;
                         if let Some(v) = g.get_mut(ia) {
@@ -350,7 +354,7 @@ pub fn bundle_adjust<S: BaStructure>(
             // the candidate's cost, each point stepped on the fly and kept
             // in `scratch` for the accepted step
             let mut c_new = 0.0;
-            for i in 0..structure.len() {
+            for i in 0..structure.points() {
                 obs.clear();
                 structure.observations(i, &mut obs);
                 let p = structure.point(i);
@@ -368,7 +372,7 @@ pub fn bundle_adjust<S: BaStructure>(
                 lambda *= 10.0;
                 continue;
             }
-            for (i, q) in scratch.iter().enumerate().take(structure.len()) {
+            for (i, q) in scratch.iter().enumerate().take(structure.points()) {
                 if q.iter().all(|v| v.is_finite()) {
                     structure.set_point(i, *q);
                 }
@@ -406,7 +410,7 @@ pub fn bundle_adjust<S: BaStructure>(
 #[cfg(test)]
 mod tests {
     use super::*;
-        use crate::geometry::So3;
+    use crate::geometry::So3;
     use crate::rng::Rng;
 
     struct Pts {
@@ -415,7 +419,7 @@ mod tests {
     }
 
     impl BaStructure for Pts {
-        fn len(&self) -> usize {
+        fn points(&self) -> usize {
             self.p.len()
         }
         fn point(&self, i: usize) -> Vec3 {
@@ -492,7 +496,7 @@ mod tests {
 
     fn rms(cam: &Camera, poses: &[Se3], s: &Pts) -> f64 {
         let (mut e, mut n) = (0.0, 0usize);
-        for i in 0..s.len() {
+        for i in 0..s.points() {
             for (k, uv) in &s.obs[i] {
                 if let Some(q) = cam.project(&poses[*k].transform(&s.p[i])) {
                     e += (uv - q).norm_squared();

@@ -387,7 +387,12 @@ impl<const K: usize> State<K> {
             mask.get_mut(..m)?,
             self.pts.get_mut(..m)?,
         );
-        crate::trace!("frame {} two-view on {}: {:?}", self.frame, m, r.as_ref().err());
+        crate::trace!(
+            "frame {} two-view on {}: {:?}",
+            self.frame,
+            m,
+            r.as_ref().err()
+        );
         let r = r.ok()?;
         let mut n_ok = 0usize;
         for i in 0..m {

@@ -19,7 +19,7 @@ struct Window<'a> {
 }
 
 impl BaStructure for Window<'_> {
-    fn len(&self) -> usize {
+    fn points(&self) -> usize {
         self.features.len()
     }
 
@@ -103,8 +103,7 @@ impl<const K: usize> State<K> {
             &mut window,
             &settings,
             &mut self.pts,
-        )
-        else {
+        ) else {
             return;
         };
         crate::trace!(
