@@ -229,7 +229,13 @@ impl<const K: usize> State<K> {
             // enough tracks that moved far enough for a model fit (the
             // periphery of forward motion gets there long before the median)
             let need = self.cfg.two_view_min_disparity_px;
-            if self.vals[..n].iter().filter(|&&d| d >= need).count() < min_features {
+            // ... or, when the tracks are about to fall below the minimum
+            // and the initialisation would restart, a last try at the fit
+            // (under slow forward motion the periphery leaves the view
+            // before 60 tracks have moved 20 px; the fit's own checks
+            // refuse a view pair without parallax)
+            let last_try = n < min_features + min_features / 4;
+            if self.vals[..n].iter().filter(|&&d| d >= need).count() < min_features && !last_try {
                 return Ok(false);
             }
             match self.two_view(n, &mut ok) {
