@@ -184,7 +184,9 @@ fn own_initialisation_under_fast_forward_driving_tracks_by_frame_ten() {
     // 103; before the forward-translation search, the ambiguity test on
     // wide points and the last try before a restart, kitti-01 / 02 / 07 / 10
     // started at 31 / 18 / 43 / 31
-    let names = ["kitti-00", "kitti-01", "kitti-02", "kitti-05", "kitti-07", "kitti-10"];
+    let names = [
+        "kitti-00", "kitti-01", "kitti-02", "kitti-05", "kitti-07", "kitti-10",
+    ];
     for first in first_tracking_frames(&names, InitMode::TwoView, 12) {
         assert!(
             first.is_some_and(|f| f <= 10),

@@ -257,9 +257,13 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
     } else {
         1.0 - ka as f64 / kb as f64
     };
+    let change = if fewer >= 0.0 {
+        format!("{:.0} % fewer", 100.0 * fewer)
+    } else {
+        format!("{:.0} % more", -100.0 * fewer)
+    };
     s += &format!(
-        "| >= 20 % fewer keyframes | {ka} vs {kb} ({:.0} % fewer) | {} |\n",
-        100.0 * fewer,
+        "| >= 20 % fewer keyframes | {ka} vs {kb} ({change}) | {} |\n",
         verdict(fewer >= 0.20)
     );
     match r.sets.iter().find(|x| x.name == super::KITTI07_SET && x.skipped.is_none()) {
