@@ -102,12 +102,12 @@ pub struct Config {
     /// landmarks they observe, held by the older keyframes of a full window
     /// of `local_ba_keyframes` (0 = off; `local_ba.rs`).
     pub local_ba_iterations: u8,
-    /// Keyframes in the bundle adjustment window (2 to
-    /// `capacity::BA_MAX_POSES`).
+    /// Keyframes in the bundle adjustment window (3 to
+    /// `capacity::BA_MAX_POSES`, at most `max_keyframes`).
     pub local_ba_keyframes: u8,
     /// The newest keyframe poses of the window that are adjusted (1 to
-    /// `capacity::BA_MAX_FREE`, fewer than `local_ba_keyframes`); the older
-    /// ones are held and fix the gauge and the map's scale.
+    /// `capacity::BA_MAX_FREE`, leaving at least two held); the held ones
+    /// fix the gauge and the map's scale.
     pub local_ba_free: u8,
     /// Ground-truth initialisation: a track is well conditioned when its
     /// rotation-compensated triangulation angle reaches this (degrees); the
@@ -160,7 +160,8 @@ pub struct Config {
     /// multiplied; 1 = never relaxed).
     pub seed_starving_relax: f64,
     /// Own initialisation: the two-view fit tells its candidate poses apart
-    /// on the points with at least this parallax (degrees; 0: on every
+    /// on the points with at least this parallax (degrees; at or below the
+    /// 0.05 degrees a point needs to count as triangulated: on every
     /// triangulated point). See `twoview::TwoViewConfig::ambiguity_parallax`.
     pub two_view_ambiguity_deg: f64,
     /// Direct seed triangulation ([`crate::vo`]'s `seed_triangulation`): a
@@ -284,6 +285,8 @@ pub enum Allowed {
     Finite,
     /// A finite number above zero.
     Positive,
+    /// A finite number of at least 1.
+    AtLeastOne,
 }
 
 impl core::fmt::Display for Allowed {
@@ -300,6 +303,7 @@ impl core::fmt::Display for Allowed {
             }
             Allowed::Finite => f.write_str("a finite number"),
             Allowed::Positive => f.write_str("a finite number above 0"),
+            Allowed::AtLeastOne => f.write_str("a finite number of at least 1"),
         }
     }
 }
@@ -659,23 +663,25 @@ impl Config {
             8,
             MAX_FEATURES as u32,
         )?;
+        // a window longer than the keyframe budget would never be full
         int(
-            self.local_ba_keyframes >= 2
-                && self.local_ba_keyframes as usize <= crate::capacity::BA_MAX_POSES,
+            self.local_ba_keyframes >= 3
+                && self.local_ba_keyframes as usize <= crate::capacity::BA_MAX_POSES
+                && self.local_ba_keyframes as u16 <= self.max_keyframes,
             "local_ba_keyframes",
             self.local_ba_keyframes.into(),
-            2,
-            crate::capacity::BA_MAX_POSES as u32,
+            3,
+            (crate::capacity::BA_MAX_POSES as u32).min(self.max_keyframes.into()),
         )?;
         int(
             self.local_ba_free >= 1
                 && (self.local_ba_free as usize) <= crate::capacity::BA_MAX_FREE
-                && self.local_ba_free < self.local_ba_keyframes,
+                && self.local_ba_free + 2 <= self.local_ba_keyframes,
             "local_ba_free",
             self.local_ba_free.into(),
             1,
             (crate::capacity::BA_MAX_FREE as u32)
-                .min((self.local_ba_keyframes as u32).saturating_sub(1)),
+                .min((self.local_ba_keyframes as u32).saturating_sub(2)),
         )?;
         int(
             self.max_keyframes >= 2 && self.max_keyframes as usize <= MAX_KEYFRAMES,
@@ -690,10 +696,15 @@ impl Config {
             ("seed_px_noise", self.seed_px_noise),
             ("seed_convergence_ratio", self.seed_convergence_ratio),
             ("seed_triangulation_px", self.seed_triangulation_px),
-            ("seed_starving_relax", self.seed_starving_relax),
         ] {
             check(v > 0.0 && v.is_finite(), field, v, Allowed::Positive)?;
         }
+        check(
+            self.seed_starving_relax >= 1.0 && self.seed_starving_relax.is_finite(),
+            "seed_starving_relax",
+            self.seed_starving_relax,
+            Allowed::AtLeastOne,
+        )?;
         int(
             self.init_min_features >= 8,
             "init_min_features",

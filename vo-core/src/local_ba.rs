@@ -54,7 +54,7 @@ pub struct BaSettings {
 /// What [`bundle_adjust`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BaSummary {
-    /// Robust cost before and after.
+    /// Robust cost before.
     pub cost_before: f64,
     /// Robust cost after.
     pub cost_after: f64,
@@ -326,7 +326,9 @@ pub fn bundle_adjust<S: BaStructure>(
                 return None;
             }
             points = used_points;
-            // damp the camera blocks; slots beyond the window are identity
+            // damp the diagonal of the reduced camera system (the points'
+            // blocks were damped before the elimination); slots beyond the
+            // window are identity
             for (a, row) in h.iter_mut().enumerate() {
                 if a >= 6 * free {
                     row[a] = 1.0;

@@ -225,6 +225,10 @@ pub fn median_parallax(pose: &Se3, a: &[Vec3], b: &[Vec3], mask: &[bool]) -> f64
     hi
 }
 
+/// Fewest wide points (`TwoViewConfig::ambiguity_parallax`) the ambiguity
+/// test compares the candidate poses on.
+const AMBIGUITY_MIN_WIDE: usize = 10;
+
 /// Pick the candidate that triangulates the most flagged pairs in front of
 /// both cameras; errors when it is not clearly better than the runner-up.
 fn select_pose(
@@ -261,8 +265,14 @@ fn select_pose(
                 s_wide = s_wide.max(n);
             }
         }
-        if b_wide > 0 {
-            second = (s_wide as f64 * best.0 as f64 / b_wide as f64) as usize;
+        // too few wide points to tell anything apart: the plain comparison
+        // stands; wide support for the runner-up only: ambiguous
+        if b_wide + s_wide >= AMBIGUITY_MIN_WIDE {
+            second = if b_wide == 0 {
+                best.0
+            } else {
+                (s_wide as f64 * best.0 as f64 / b_wide as f64) as usize
+            };
         }
     }
     let pose = best.1.ok_or(Error::TooFewTriangulated)?;

@@ -38,7 +38,8 @@ fn set_by_name_validates() {
             d.set(f, 0.0).is_ok()
                 || d.set(f, 30.0).is_ok()
                 || d.set(f, 3.0).is_ok()
-                || d.set(f, 1.0).is_ok(),
+                || d.set(f, 1.0).is_ok()
+                || d.set(f, 5.0).is_ok(),
             "{f}"
         );
     }

@@ -229,8 +229,8 @@ impl<const K: usize> State<K> {
             // enough tracks that moved far enough for a model fit (the
             // periphery of forward motion gets there long before the median)
             let need = self.cfg.two_view_min_disparity_px;
-            // ... or, when the tracks are about to fall below the minimum
-            // and the initialisation would restart, a last try at the fit
+            // ... or, in the last frames before the tracks fall below the
+            // minimum and the initialisation restarts, the fit regardless
             // (under slow forward motion the periphery leaves the view
             // before 60 tracks have moved 20 px; the fit's own checks
             // refuse a view pair without parallax)

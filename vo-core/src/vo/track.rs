@@ -284,7 +284,7 @@ impl<const K: usize> State<K> {
         // times the convergence bounds: waiting for the strict bounds lets it
         // starve within a few frames, a reset that loses the map.
         let relax = if inliers < self.cfg.min_tracked.saturating_mul(2) {
-            self.cfg.seed_starving_relax.max(1.0)
+            self.cfg.seed_starving_relax
         } else {
             1.0
         };

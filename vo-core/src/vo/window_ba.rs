@@ -73,9 +73,9 @@ impl<const K: usize> State<K> {
         picked.sort_unstable_by_key(|p| p.0);
         // Only a full window: with fewer held keyframes (just after the
         // initialisation) the map's scale rests on one or two views and the
-        // adjustment lets it wander (on the real KITTI 07 slice, with a
-        // window of five: 0.39 m ATE adjusting from two keyframes on,
-        // 0.29 m waiting for the full window).
+        // adjustment lets it wander (measured with a window of five on
+        // the real KITTI 07 slice: 0.39 m ATE adjusting from two keyframes
+        // on, 0.29 m waiting for the full window).
         let n = picked.len();
         if n < want || n < 2 {
             return;
@@ -122,9 +122,10 @@ impl<const K: usize> State<K> {
             };
             let old = k.pose;
             k.pose = new;
-            // seeds keep a copy of their reference keyframe's pose
+            // seeds (and the landmarks they became) keep a copy of their
+            // reference keyframe's pose
             for f in self.features.iter_mut() {
-                if f.kind == Kind::Seed && f.seed.t_w_ref == old {
+                if f.seed.t_w_ref == old {
                     f.seed.t_w_ref = new;
                 }
             }
