@@ -19,7 +19,7 @@ use crate::camera::Camera;
 use crate::capacity::MAX_OBS;
 use crate::geometry::{Se3, Vec2, Vec3, Vec6};
 use crate::linalg::solve_spd;
-use crate::optimize::pose_jacobian_row;
+use crate::optimize::{huber, pose_jacobian_row};
 
 pub use crate::capacity::{BA_MAX_FREE, BA_MAX_POSES};
 /// Width of the reduced (camera) system.
@@ -62,16 +62,6 @@ pub struct BaSummary {
     pub steps: u32,
     /// Points with at least two usable observations.
     pub points: usize,
-}
-
-#[inline]
-fn huber(r: f64, k: f64) -> (f64, f64) {
-    // (cost, weight)
-    if r <= k {
-        (0.5 * r * r, 1.0)
-    } else {
-        (k * (r - 0.5 * k), k / r)
-    }
 }
 
 /// One point's part of the normal equations at the current estimate.

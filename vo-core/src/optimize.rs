@@ -5,13 +5,14 @@ use crate::camera::Camera;
 use crate::geometry::{Se3, Vec2, Vec3, Vec6};
 use crate::linalg::{accumulate, solve_spd, symmetrize};
 
-/// Huber weight of a residual of norm `r` for threshold `k`.
+/// Huber cost and IRLS weight of a residual of norm `r` for threshold `k`
+/// (shared by the pose optimisation and the window bundle adjustment).
 #[inline]
-fn huber_weight(r: f64, k: f64) -> f64 {
+pub(crate) fn huber(r: f64, k: f64) -> (f64, f64) {
     if r <= k {
-        1.0
+        (0.5 * r * r, 1.0)
     } else {
-        k / r
+        (k * (r - 0.5 * k), k / r)
     }
 }
 
@@ -23,12 +24,7 @@ fn pose_cost(cam: &Camera, t_c_w: &Se3, points: &[Vec3], pixels: &[Vec2], k: f64
             Some(q) => (uv - q).norm(),
             None => cut,
         };
-        let r = r.min(cut);
-        cost += if r <= k {
-            0.5 * r * r
-        } else {
-            k * (r - 0.5 * k)
-        };
+        cost += huber(r.min(cut), k).0;
     }
     cost
 }
@@ -165,7 +161,7 @@ fn lm_pass<const N: usize, B: PoseBlock<N>>(
             if rn > cut {
                 continue;
             }
-            let w = huber_weight(rn, huber_px);
+            let w = huber(rn, huber_px).1;
             for row in 0..2 {
                 let j = B::row(jp[(row, 0)], jp[(row, 1)], jp[(row, 2)], &pc);
                 accumulate(&mut h, &mut g, &j, r[row], w);

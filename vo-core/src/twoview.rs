@@ -176,25 +176,27 @@ fn gric(n: usize, d: f64, k: f64, sigma: f64, residual: impl Fn(usize) -> f64) -
     g + libm::log(GRIC_DATA_DIM) * d * nf + libm::log(GRIC_DATA_DIM * nf) * k
 }
 
-/// Points of the flagged pairs that triangulate well under `pose` with at
-/// least `min_parallax`.
+/// Points of the flagged pairs that triangulate well under `pose`: with at
+/// least `cfg.min_point_parallax`, and of those with at least `wide` (one
+/// triangulation per pair for both counts).
 fn count_good(
     pose: &Se3,
     a: &[Vec3],
     b: &[Vec3],
     mask: &[bool],
-    min_parallax: f64,
+    wide: f64,
     cfg: &TwoViewConfig,
-) -> usize {
-    a.iter()
-        .zip(b.iter())
-        .zip(mask.iter())
-        .filter(|(_, &m)| m)
-        .filter(|((fa, fb), _)| {
-            triangulate_midpoint(pose, fa, fb)
-                .is_some_and(|t| t.is_good(min_parallax, cfg.max_reprojection))
-        })
-        .count()
+) -> (usize, usize) {
+    let (mut good, mut n_wide) = (0usize, 0usize);
+    for ((fa, fb), _) in a.iter().zip(b.iter()).zip(mask.iter()).filter(|(_, &m)| m) {
+        if let Some(t) = triangulate_midpoint(pose, fa, fb) {
+            if t.is_good(cfg.min_point_parallax, cfg.max_reprojection) {
+                good += 1;
+                n_wide += usize::from(t.is_good(wide, cfg.max_reprojection));
+            }
+        }
+    }
+    (good, n_wide)
 }
 
 /// Median of the parallax angles of the flagged pairs under `pose`, by
@@ -225,6 +227,10 @@ pub fn median_parallax(pose: &Se3, a: &[Vec3], b: &[Vec3], mask: &[bool]) -> f64
     hi
 }
 
+/// Most candidate poses of a model: the eight decompositions of a
+/// homography (an essential matrix has four).
+const MAX_CANDIDATES: usize = 8;
+
 /// Fewest wide points (`TwoViewConfig::ambiguity_parallax`) the ambiguity
 /// test compares the candidate poses on.
 const AMBIGUITY_MIN_WIDE: usize = 10;
@@ -238,15 +244,20 @@ fn select_pose(
     mask: &[bool],
     cfg: &TwoViewConfig,
 ) -> Result<Se3, Error> {
-    let mut best = (0usize, None::<Se3>);
+    // (good, wide) per candidate
+    let mut counts = [(0usize, 0usize); MAX_CANDIDATES];
+    for (c, n) in cands.iter().zip(counts.iter_mut()) {
+        *n = count_good(c, a, b, mask, cfg.ambiguity_parallax, cfg);
+    }
+    let n = cands.len().min(counts.len());
+    let mut best = (0usize, None::<usize>);
     let mut second = 0usize;
-    for c in cands {
-        let n = count_good(c, a, b, mask, cfg.min_point_parallax, cfg);
-        if n > best.0 {
+    for (i, &(good, _)) in counts.iter().enumerate().take(n) {
+        if good > best.0 {
             second = best.0;
-            best = (n, Some(*c));
-        } else if n > second {
-            second = n;
+            best = (good, Some(i));
+        } else if good > second {
+            second = good;
         }
     }
     // Points with little parallax lie in front of the cameras under the
@@ -255,16 +266,13 @@ fn select_pose(
     // the focus of expansion, they make every solution look ambiguous.
     // With `ambiguity_parallax` above the points' minimum, only the points
     // that can tell the candidates apart are compared.
-    if cfg.ambiguity_parallax > cfg.min_point_parallax {
-        let (mut b_wide, mut s_wide) = (0usize, 0usize);
-        for c in cands {
-            let n = count_good(c, a, b, mask, cfg.ambiguity_parallax, cfg);
-            if best.1.is_some_and(|p| p == *c) {
-                b_wide = n;
-            } else {
-                s_wide = s_wide.max(n);
-            }
-        }
+    if let (true, Some(bi)) = (cfg.ambiguity_parallax > cfg.min_point_parallax, best.1) {
+        let b_wide = counts[bi].1;
+        let s_wide = (0..n)
+            .filter(|&i| i != bi)
+            .map(|i| counts[i].1)
+            .max()
+            .unwrap_or(0);
         // too few wide points to tell anything apart: the plain comparison
         // stands; wide support for the runner-up only: ambiguous
         if b_wide + s_wide >= AMBIGUITY_MIN_WIDE {
@@ -275,6 +283,7 @@ fn select_pose(
             };
         }
     }
+    let best = (best.0, best.1.and_then(|i| cands.get(i).copied()));
     let pose = best.1.ok_or(Error::TooFewTriangulated)?;
     // pure rotation leaves every candidate ill-determined: report parallax
     // before ambiguity, since that is the cause

@@ -59,33 +59,29 @@ impl<const K: usize> State<K> {
         }
         let want = (self.cfg.local_ba_keyframes as usize).min(BA_MAX_POSES);
         let free = self.cfg.local_ba_free.max(1) as usize;
-        // the newest `want` keyframes by id, oldest first
-        let mut picked: HVec<(u32, usize), BA_MAX_POSES> = HVec::new();
-        for (i, k) in self.keyframes.iter().enumerate() {
-            if picked.len() < want {
-                let _ = picked.push((k.id, i));
-            } else if let Some(m) = (0..picked.len()).min_by_key(|&j| picked[j].0) {
-                if picked[m].0 < k.id {
-                    picked[m] = (k.id, i);
-                }
-            }
-        }
-        picked.sort_unstable_by_key(|p| p.0);
         // Only a full window: with fewer held keyframes (just after the
         // initialisation) the map's scale rests on one or two views and the
         // adjustment lets it wander (measured with a window of five on
         // the real KITTI 07 slice: 0.39 m ATE adjusting from two keyframes
         // on, 0.29 m waiting for the full window).
-        let n = picked.len();
-        if n < want || n < 2 {
+        let total = self.keyframes.len();
+        if total < want || want < 2 {
             return;
         }
+        // keyframes are kept in insertion order: the newest `want` are the
+        // last ones, oldest first
+        let first = total - want;
+        let n = want;
         let fixed = n.saturating_sub(free).max(1);
         let mut ids = [0u32; BA_MAX_POSES];
         let mut poses = [Se3::identity(); BA_MAX_POSES];
-        for (s, (id, i)) in picked.iter().enumerate() {
-            ids[s] = *id;
-            poses[s] = self.keyframes[*i].pose.inverse();
+        for ((id, pose), k) in ids
+            .iter_mut()
+            .zip(poses.iter_mut())
+            .zip(&self.keyframes[first..])
+        {
+            *id = k.id;
+            *pose = k.pose.inverse();
         }
         let settings = BaSettings {
             iterations,
@@ -115,9 +111,9 @@ impl<const K: usize> State<K> {
             _summary.steps
         );
         let current = self.frame;
-        for (s, (_, i)) in picked.iter().enumerate().skip(fixed) {
-            let new = poses[s].inverse();
-            let Some(k) = self.keyframes.get_mut(*i) else {
+        for (s, pose) in poses.iter().enumerate().take(n).skip(fixed) {
+            let new = pose.inverse();
+            let Some(k) = self.keyframes.get_mut(first + s) else {
                 continue;
             };
             let old = k.pose;
