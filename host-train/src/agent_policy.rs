@@ -24,6 +24,7 @@ use firmware_sim::host::{load_model, BoxedModel};
 use vo_core::report::FrameReport;
 use vo_core::{Config, Decisions};
 
+use crate::ablation::Ablation;
 use crate::error::{Error, Result};
 use crate::runner::{run_vo, BuiltinPolicy, DecisionPolicy, FrameSource};
 
@@ -35,6 +36,8 @@ pub struct AgentPolicy {
     model: Arc<BoxedModel>,
     scratch: Box<Scratch>,
     label: String,
+    /// What the agent sees and decides (as it was trained).
+    ablation: Ablation,
     /// Agent steps decided so far.
     pub steps: usize,
     /// Time spent in the network so far (ns).
@@ -47,6 +50,7 @@ impl Clone for AgentPolicy {
             model: Arc::clone(&self.model),
             scratch: Box::new(Scratch::new()),
             label: self.label.clone(),
+            ablation: self.ablation,
             steps: 0,
             decide_ns: 0,
         }
@@ -84,9 +88,25 @@ impl AgentPolicy {
             model: Arc::new(model),
             scratch: Box::new(Scratch::new()),
             label: format!("agent({what}, {kind})"),
+            ablation: Ablation::FULL,
             steps: 0,
             decide_ns: 0,
         })
+    }
+
+    /// The same agent with `ablation` applied at every decision (an agent
+    /// trained with `[vo.env.ablation]` is run with the same one).
+    pub fn with_ablation(mut self, ablation: Ablation) -> Self {
+        if !ablation.is_full() {
+            self.label = format!("{} ablation {}", self.label, ablation.label());
+        }
+        self.ablation = ablation;
+        self
+    }
+
+    /// What the agent sees and decides.
+    pub fn ablation(&self) -> Ablation {
+        self.ablation
     }
 
     /// "f32" or "int8".
@@ -133,7 +153,9 @@ impl DecisionPolicy for AgentPolicy {
         }
         self.steps += 1;
         let t0 = Instant::now();
-        let d = self.decide_observation(&Observation::from_report(r));
+        let obs = self.ablation.actor_observation(Observation::from_report(r));
+        let d = self.decide_observation(&obs);
+        let d = self.ablation.decisions(d);
         self.decide_ns += u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
         d
     }
@@ -177,6 +199,21 @@ impl DecisionPolicy for PolicyChoice {
             PolicyChoice::Agent(p) => p.name(),
         }
     }
+}
+
+/// `choice` with the ablation named by `ablation` (`Ablation::parse`
+/// names) applied when it is an agent blob; a built-in policy is
+/// returned as it is (it has no network to ablate).
+pub fn with_ablation(choice: PolicyChoice, ablation: Option<&str>) -> Result<PolicyChoice> {
+    let Some(list) = ablation else {
+        return Ok(choice);
+    };
+    let a =
+        Ablation::parse(list).map_err(|e| Error::InvalidArgument(format!("--ablation: {e}")))?;
+    Ok(match choice {
+        PolicyChoice::Agent(p) => PolicyChoice::Agent(p.with_ablation(a)),
+        builtin => builtin,
+    })
 }
 
 /// Records the agent observation of every agent step while `inner`

@@ -8,6 +8,7 @@
 //! agent ([`rl`]), and the `rlvo` CLI's commands ([`cli`]).
 #![forbid(unsafe_code)]
 
+pub mod ablation;
 pub mod agent_policy;
 pub mod atomic_file;
 pub mod cli;

@@ -277,3 +277,53 @@ fn keypoint_task_learns_through_encoder_and_normaliser() {
         "grid head (needs the normalised stats): {grid}"
     );
 }
+
+/// The keypoint task with its keyframe head ablated (the env says it has
+/// no effect, as a VO env whose rule inserts the keyframes).
+struct NoKeyframeHead(KeypointTask);
+
+impl Env for NoKeyframeHead {
+    fn reset(&mut self) -> Observation {
+        self.0.reset()
+    }
+    fn step(&mut self, action: Action) -> Step {
+        self.0.step(action)
+    }
+    fn uses_keyframe_head(&self) -> bool {
+        false
+    }
+}
+
+/// A head out of the loss is not trained: its output layer rows stay as
+/// initialised (zero gradient, so Adam leaves them), while the other head's
+/// rows move.
+#[test]
+fn an_ablated_head_is_left_out_of_the_loss() {
+    use agent_core::dims::N_KEYFRAME;
+    use host_train::rl::learn::actor_params::ActorParams;
+    let config = PpoConfig {
+        n_steps: 16,
+        minibatch_size: 64,
+        epochs: 2,
+        iterations: 2,
+        ..PpoConfig::default()
+    };
+    let envs = (0..4)
+        .map(|i| NoKeyframeHead(KeypointTask::new(700 + i)))
+        .collect();
+    let mut trainer = Trainer::new(config, envs, Device::flex().autodiff());
+    let before = ActorParams::from_model(trainer.model());
+    for _ in 0..2 {
+        trainer.iterate();
+    }
+    let after = ActorParams::from_model(trainer.model());
+    let rows = before.w3.len() / agent_core::dims::N_LOGITS;
+    let kf = 0..N_KEYFRAME * rows;
+    assert_eq!(before.w3[kf.clone()], after.w3[kf.clone()]);
+    assert_eq!(before.b3[..N_KEYFRAME], after.b3[..N_KEYFRAME]);
+    assert_ne!(
+        before.w3[kf.end..],
+        after.w3[kf.end..],
+        "the grid head trains"
+    );
+}

@@ -328,3 +328,50 @@ fn version_1_checkpoint_is_refused_by_export_naming_the_file() {
     assert!(!blob.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `rlvo train --ablation`: the ablated run trains in its own directory and
+/// its checkpoint's configuration records the ablation; a bad name, or an
+/// ablation on a configuration that already sets one, is refused.
+#[test]
+fn an_ablation_trains_in_its_own_directory_and_is_recorded() {
+    let dir = scratch("ablation");
+    let config = dir.join("train.toml");
+    let text = format!(
+        "[run]\nout_dir = {:?}\nenv = \"vo\"\nvalidate_every = 0\n\n[ppo]\nn_envs = 2\nn_steps = 4\nepochs = 1\nminibatch_size = 4\niterations = 10\n\n[vo.synth]\nworlds = [\"office\"]\nframes = 8\nscale = 0.25\nvalidation_sequences = 1\nvalidation_frames = 4\n",
+        dir.join("run").to_string_lossy()
+    );
+    std::fs::write(&config, &text).unwrap();
+    let cfg = config.to_str().unwrap();
+    let args = |a: &'static str| {
+        vec![
+            "train",
+            "--quiet",
+            "--max-iterations",
+            "1",
+            "--config",
+            cfg,
+            "--ablation",
+            a,
+        ]
+    };
+    let (ok, err) = rlvo_in(&dir, &args("no-keypoints"));
+    assert!(ok, "{err}");
+    assert!(!dir.join("run").exists());
+    let ckpt = Checkpoint::load(&dir.join("run-no-keypoints/checkpoint.postcard")).unwrap();
+    assert!(
+        ckpt.config_toml.contains("[vo.env.ablation]")
+            && ckpt.config_toml.contains("keypoints = false"),
+        "{}",
+        ckpt.config_toml
+    );
+    let (ok, err) = rlvo_in(&dir, &args("no-critic"));
+    assert!(!ok && err.contains("no-critic"), "{err}");
+    std::fs::write(
+        &config,
+        format!("{text}\n[vo.env.ablation]\ngrid_action = false\n"),
+    )
+    .unwrap();
+    let (ok, err) = rlvo_in(&dir, &args("no-keyframe"));
+    assert!(!ok && err.contains("already sets"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -298,3 +298,96 @@ fn the_action_decides_on_the_frame_the_observation_showed() {
     }
     assert!(checked >= 15, "{checked} checked steps");
 }
+
+/// Ablations (`[vo.env.ablation]`): without keypoints the observations
+/// carry none, without the privileged critic its inputs are zero, and an
+/// ablated action changes nothing: the episode (keyframes, rewards,
+/// estimated poses) is the same whatever the agent outputs on that head,
+/// the keyframes charged being the rule's.
+#[test]
+fn an_ablated_input_is_empty_and_an_ablated_action_changes_nothing() {
+    use host_train::ablation::Ablation;
+    use host_train::rl::env::synth_source::{SynthEnvConfig, SynthEpisodes};
+    use host_train::rl::env::vo_env::Episode;
+    let config = SynthEnvConfig {
+        worlds: vec!["office".into()],
+        frames: 10,
+        scale: 1.0,
+        validation_sequences: 1,
+        validation_frames: 40,
+        validation_seed: 1_000_003,
+        ..SynthEnvConfig::default()
+    };
+    let seq = SynthEpisodes::new(&config).unwrap().validation().unwrap()[0].clone();
+    type Trace = Vec<(bool, f32, Option<[f64; 3]>, usize, [f32; 7])>;
+    let run = |ablation: Ablation, action: Action| -> Trace {
+        let env_config = VoEnvConfig {
+            ablation,
+            ..VoEnvConfig::default()
+        };
+        let mut env = VoEnv::replaying(
+            Episode::Rendered(seq.clone()),
+            env_config,
+            vo_core::Config::default(),
+        );
+        env.reset();
+        let mut trace = Vec::new();
+        for _ in 0..seq.len() {
+            let s = env.step(action);
+            let pose = env.current().map(|(_, p, _)| {
+                let t = p.translation;
+                [t.x, t.y, t.z]
+            });
+            trace.push((
+                s.info.keyframe_inserted,
+                s.reward,
+                pose,
+                s.observation.keypoints.len(),
+                s.observation.privileged,
+            ));
+            if s.done {
+                break;
+            }
+        }
+        trace
+    };
+    let act = |keyframe, grid| Action { keyframe, grid };
+    let full = Ablation::FULL;
+    let (never, always) = (run(full, act(0, 2)), run(full, act(1, 2)));
+    let keyframes = |t: &Trace| t.iter().filter(|s| s.0).count();
+    let tracked = always.iter().filter(|s| s.2.is_some()).count();
+    eprintln!("{} steps, {tracked} tracked", always.len());
+    assert!(
+        keyframes(&always) > keyframes(&never) + 3,
+        "the full agent's keyframe action acts: {} vs {}",
+        keyframes(&always),
+        keyframes(&never)
+    );
+    assert!(always.iter().any(|s| s.3 > 0), "keypoints are observed");
+    assert!(
+        always.iter().any(|s| s.4.iter().any(|&p| p != 0.0)),
+        "privileged values are observed"
+    );
+
+    let no_kf = Ablation::parse("no-keyframe").unwrap();
+    assert_eq!(run(no_kf, act(0, 2)), run(no_kf, act(1, 2)));
+    let no_grid = Ablation::parse("no-grid").unwrap();
+    assert_eq!(run(no_grid, act(1, 0)), run(no_grid, act(1, 4)));
+    assert_ne!(
+        run(full, act(1, 0)),
+        run(full, act(1, 4)),
+        "the full agent's grid action acts"
+    );
+
+    let blind = run(Ablation::parse("no-keypoints").unwrap(), act(1, 2));
+    assert!(
+        blind.iter().all(|s| s.3 == 0),
+        "no keypoint reaches the actor"
+    );
+    let no_priv = run(Ablation::parse("no-privileged").unwrap(), act(1, 2));
+    assert!(no_priv.iter().all(|s| s.4 == [0.0; 7]));
+    // what the actor sees does not change what the VO does
+    let vo_part = |t: &Trace| t.iter().map(|s| (s.0, s.2)).collect::<Vec<_>>();
+    assert_eq!(vo_part(&blind), vo_part(&always));
+    assert_eq!(vo_part(&no_priv), vo_part(&always));
+}

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use burn::tensor::Device;
 use clap::Args;
 
+use crate::ablation::Ablation;
 use crate::agent_policy::AgentPolicy;
 use crate::rl::env::vo_env::VoEnv;
 use crate::rl::env::vo_eval::{evaluate_episodes, EvalSummary};
@@ -35,6 +36,10 @@ pub struct RlEvalArgs {
     /// validation score), not the baselines.
     #[arg(long)]
     pub agent_only: bool,
+    /// Evaluate an agent trained with `rlvo train --ablation` (same list):
+    /// the env removes the same inputs and actions.
+    #[arg(long)]
+    pub ablation: Option<String>,
 }
 
 fn line(name: &str, s: &EvalSummary) {
@@ -56,7 +61,12 @@ pub(crate) fn trainer_for(config: &TrainConfig, envs: Vec<VoEnv>) -> Trainer<VoE
 
 /// Run `rlvo rl-eval`.
 pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let (config, _) = TrainConfig::load(&args.config)?;
+    let (mut config, _) = TrainConfig::load(&args.config)?;
+    if let Some(list) = &args.ablation {
+        let a = Ablation::parse(list).map_err(|e| format!("--ablation: {e}"))?;
+        config.vo.env.ablation = a;
+        config.run.out_dir = a.out_dir(&config.run.out_dir);
+    }
     let setup = vo_setup(&config)?;
     let episodes = setup.validation;
     if episodes.is_empty() {

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde::Serialize;
 
-use crate::agent_policy::PolicyChoice;
+use crate::agent_policy::{with_ablation, PolicyChoice};
 use crate::dataset::{Format, Sequence};
 use crate::error::{Error, Result};
 use crate::eval::{evaluate, EvalConfig};
@@ -45,6 +45,11 @@ pub struct RunArgs {
     /// comma-separated list compares them.
     #[arg(long, default_value = "heuristic-svo")]
     pub policy: String,
+    /// For the agent blobs among the policies: what the agent sees and
+    /// decides, as it was trained (`[vo.env.ablation]`): a comma-separated
+    /// list of no-keypoints, no-privileged, no-keyframe, no-grid.
+    #[arg(long)]
+    pub ablation: Option<String>,
     /// TOML file of configuration overrides (`name = value`, top level or
     /// under `[config]`, as `rlvo grid-search` writes); `--set` wins.
     #[arg(long)]
@@ -95,7 +100,8 @@ pub fn run(args: &RunArgs) -> Result<()> {
     // 640x480 up), as the onboard loop sizes them
     let cam = seq.camera();
     let base = vo_core::Config::for_image(cam.width, cam.height);
-    let (cfg, mut policy) = config_and_choice_on(base, &args.policy, &args.init, &set)?;
+    let (cfg, policy) = config_and_choice_on(base, &args.policy, &args.init, &set)?;
+    let mut policy = with_ablation(policy, args.ablation.as_deref())?;
     println!(
         "run: {} ({:?}, {} frames, {}x{}), policy {}",
         seq.name(),
@@ -243,7 +249,10 @@ fn run_suite(args: &RunArgs, set: &[Override]) -> Result<()> {
     // check every choice before rendering anything
     let choices = policies
         .iter()
-        .map(|p| config_and_choice(p, &args.init, set))
+        .map(|p| {
+            let (cfg, choice) = config_and_choice(p, &args.init, set)?;
+            Ok((cfg, with_ablation(choice, args.ablation.as_deref())?))
+        })
         .collect::<Result<Vec<_>>>()?;
     let items = suite
         .specs(&args.data)?

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 
+use crate::ablation::Ablation;
 use crate::error::Error;
 use crate::rl::learn::train_config::TrainConfig;
 use crate::rl::session::{self, SessionOptions, BEST_CHECKPOINT_FILE, CHECKPOINT_FILE};
@@ -46,6 +47,12 @@ pub struct TrainArgs {
     /// (repeated runs of one configuration; give it again to resume).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Train an ablation of the configuration's agent, in
+    /// `OUT_DIR-<ablation>` (before any `-seedN`): a comma-separated list
+    /// of no-keypoints, no-privileged, no-keyframe, no-grid (give it again
+    /// to resume).
+    #[arg(long)]
+    pub ablation: Option<String>,
 }
 
 /// The run directory `[run] out_dir` of the configuration text, which must
@@ -105,7 +112,16 @@ pub fn run(args: TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     let text = std::fs::read_to_string(&args.config).map_err(|e| Error::io(&args.config, e))?;
     // bad values first (reported with their line), then the run directory
     TrainConfig::parse(&text, &args.config)?;
+    let ablation = args
+        .ablation
+        .as_deref()
+        .map(Ablation::parse)
+        .transpose()
+        .map_err(|e| Error::InvalidArgument(format!("--ablation: {e}")))?;
     let mut out_dir = required_out_dir(&text, &args.config)?;
+    if let Some(a) = ablation {
+        out_dir = a.out_dir(&out_dir);
+    }
     if let Some(seed) = args.seed {
         out_dir = session::seed_out_dir(&out_dir, seed);
     }
@@ -117,6 +133,7 @@ pub fn run(args: TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
             max_iterations: args.max_iterations,
             progress: !args.quiet,
             seed: args.seed,
+            ablation,
         },
     )?;
     println!(

@@ -15,6 +15,7 @@ use super::export::checkpoint::Checkpoint;
 use super::learn::ppo::{IterationStats, Trainer};
 use super::learn::train_config::{vo_setup, EnvKind, TrainConfig};
 use super::metrics::MetricsLog;
+use crate::ablation::Ablation;
 use crate::error::{Error, Result};
 
 /// Name of the checkpoint file inside the run directory.
@@ -58,6 +59,10 @@ pub struct SessionOptions {
     /// Train with this `[ppo] seed` instead of the configuration's, in the
     /// run directory `OUT_DIR-seedN` (repeated runs of one configuration).
     pub seed: Option<u64>,
+    /// Train this ablation (`[vo.env.ablation]`) of the configuration, in
+    /// `OUT_DIR-<ablation>` (`Ablation::out_dir`); the checkpoint's
+    /// configuration text records it.
+    pub ablation: Option<Ablation>,
 }
 
 /// The run directory of seed `seed` of a configuration's `out_dir`.
@@ -98,7 +103,20 @@ impl<E: Env> Validator<E> for NoValidation {
 
 /// Run `train.toml` at `config_path`.
 pub fn run(config_path: &Path, options: &SessionOptions) -> Result<SessionSummary> {
-    let (mut config, text) = TrainConfig::load(config_path)?;
+    let (mut config, mut text) = TrainConfig::load(config_path)?;
+    if let Some(a) = options.ablation.filter(|a| !a.is_full()) {
+        if !config.vo.env.ablation.is_full() {
+            return Err(Error::InvalidArgument(format!(
+                "--ablation {}: {} already sets [vo.env.ablation] ({})",
+                a.label(),
+                config_path.display(),
+                config.vo.env.ablation.label()
+            )));
+        }
+        config.vo.env.ablation = a;
+        config.run.out_dir = a.out_dir(&config.run.out_dir);
+        text.push_str(&a.toml_section());
+    }
     if let Some(seed) = options.seed {
         config.ppo.seed = seed;
         config.run.out_dir = seed_out_dir(&config.run.out_dir, seed);

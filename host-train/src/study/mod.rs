@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 use vo_core::report::FrameReport;
 use vo_core::{Config, Decisions, GRID_CELL_SIZES};
 
+use crate::ablation::Ablation;
 use crate::agent_policy::{AgentPolicy, PolicyChoice};
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
@@ -114,6 +115,11 @@ pub struct PolicySpec {
     /// Whether this policy takes part in the common prefix.
     #[serde(default = "yes")]
     pub prefix: bool,
+    /// For an agent blob: what it sees and decides, as it was trained
+    /// (`crate::ablation::Ablation::parse` names, e.g. `"no-keypoints"`;
+    /// the full agent when absent).
+    #[serde(default)]
+    pub ablation: Option<String>,
 }
 
 fn yes() -> bool {
@@ -142,6 +148,11 @@ impl StudyConfig {
         }
         if !self.policy.iter().any(|p| p.prefix) {
             return Err("no policy takes part in the common prefix".into());
+        }
+        for p in &self.policy {
+            if let Some(a) = &p.ablation {
+                Ablation::parse(a).map_err(|e| format!("policy `{}`: {e}", p.name))?;
+            }
         }
         for (what, name) in [
             ("agent", &self.study.agent),
@@ -192,10 +203,19 @@ pub fn prepare(cfg: &StudyConfig) -> Result<Vec<Prepared>> {
                 (c, Decider::Random)
             } else {
                 match config_and_choice(&p.policy, &cfg.study.init, &set).map_err(what)? {
+                    (c, PolicyChoice::Agent(a)) => {
+                        let ablation = Ablation::parse(p.ablation.as_deref().unwrap_or(""))
+                            .map_err(|e| what(Error::InvalidArgument(e)))?;
+                        (c, Decider::Agent(a.with_ablation(ablation)))
+                    }
                     (c, PolicyChoice::Builtin(b)) => (c, Decider::Builtin(b)),
-                    (c, PolicyChoice::Agent(a)) => (c, Decider::Agent(a)),
                 }
             };
+            if p.ablation.is_some() && !matches!(decider, Decider::Agent(_)) {
+                return Err(what(Error::InvalidArgument(
+                    "`ablation` applies to agent blobs only".into(),
+                )));
+            }
             Ok(Prepared {
                 spec: p.clone(),
                 config,

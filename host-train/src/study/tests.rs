@@ -165,6 +165,14 @@ fn study_files_are_checked() {
     let bad = parse("[[policy]]\nname = \"x\"\npolicy = \"sometimes\"\n").unwrap();
     let err = prepare(&bad).unwrap_err().to_string();
     assert!(err.contains("`x`") && err.contains("sometimes"), "{err}");
+    // an ablation is checked when the file is read, and applies to blobs only
+    let typo = parse("[[policy]]\nname = \"a\"\npolicy = \"never\"\nablation = \"no-critic\"\n");
+    let e = typo.unwrap_err();
+    assert!(e.contains("`a`") && e.contains("no-critic"), "{e}");
+    let builtin =
+        parse("[[policy]]\nname = \"a\"\npolicy = \"never\"\nablation = \"no-grid\"\n").unwrap();
+    let e = prepare(&builtin).unwrap_err().to_string();
+    assert!(e.contains("agent blobs only"), "{e}");
     // the shipped study file loads and names existing blobs and configs
     let shipped = StudyConfig::load(std::path::Path::new("../configs/study.toml")).unwrap();
     assert!(shipped.study.hard_sequences >= 16);

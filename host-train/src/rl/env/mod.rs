@@ -111,6 +111,12 @@ pub trait Env: Send {
     fn uses_grid_head(&self) -> bool {
         true
     }
+    /// Whether the keyframe head has any effect (false where the VO's rule
+    /// inserts keyframes whatever the agent outputs: that head leaves the
+    /// loss).
+    fn uses_keyframe_head(&self) -> bool {
+        true
+    }
     /// Advance one step with the env's own expert deciding (the VO's
     /// heuristic) and return the step with the action that expert took, for
     /// imitation warm-up; `None` when the env has no expert.

@@ -25,6 +25,7 @@ use super::prerendered::PrerenderedPool;
 use super::reward::{ErrorWindow, RewardConfig};
 use super::synth_source::SynthEpisodes;
 use super::{Action, Env, Observation, Step, StepInfo, MAX_KEYPOINTS};
+use crate::ablation::Ablation;
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
 use crate::rl::rng::Rng;
@@ -159,6 +160,9 @@ pub struct VoEnvConfig {
     /// frames, so the critic sees a fast stretch coming before it starts,
     /// clamped at the episode end).
     pub privileged_horizon: usize,
+    /// What the agent sees and decides (`[vo.env.ablation]`; all of it by
+    /// default).
+    pub ablation: Ablation,
 }
 
 impl Default for VoEnvConfig {
@@ -167,6 +171,7 @@ impl Default for VoEnvConfig {
             clip_frames: 100,
             reward: RewardConfig::default(),
             privileged_horizon: 1,
+            ablation: Ablation::FULL,
         }
     }
 }
@@ -351,6 +356,22 @@ impl VoEnv {
         p
     }
 
+    /// The observation of `report` with what the ablation removes taken
+    /// out (keypoints for the actor, privileged values for the critic).
+    fn observe(&self, report: &vo_core::FrameReport) -> Observation {
+        let ablation = self.config.ablation;
+        let privileged = if ablation.privileged {
+            self.privileged()
+        } else {
+            [0.0; 7]
+        };
+        let mut obs = observe(report, privileged);
+        if !ablation.keypoints {
+            obs.keypoints.clear();
+        }
+        obs
+    }
+
     /// Track frame `self.t` (its keyframe decision stays open at an agent
     /// step, for the next `step`); returns (report clone, vo seconds, frame
     /// fetch/render seconds).
@@ -461,12 +482,18 @@ impl Env for VoEnv {
         let (report, _) = self.track();
         self.valid = false;
         match report {
-            Some(r) => observe(&r, self.privileged()),
+            Some(r) => self.observe(&r),
             None => Observation::default(),
         }
     }
     fn step(&mut self, action: Action) -> Step {
         self.step_with(Some(action))
+    }
+    fn uses_keyframe_head(&self) -> bool {
+        self.config.ablation.keyframe_action
+    }
+    fn uses_grid_head(&self) -> bool {
+        self.config.ablation.grid_action
     }
     fn begin_iteration(&mut self, iteration: usize) {
         if let Source::Prerendered(pool) = &self.source {
@@ -505,7 +532,10 @@ impl VoEnv {
     pub fn step_with(&mut self, action: Option<Action>) -> Step {
         let decided = self.valid;
         let decisions = match action {
-            Some(a) if decided => a.decisions(&GRID_CELL_SIZES),
+            Some(a) if decided => self
+                .config
+                .ablation
+                .decisions(a.decisions(&GRID_CELL_SIZES)),
             _ => Decisions::HEURISTIC,
         };
         let finished = match self.vo.as_mut() {
@@ -545,9 +575,11 @@ impl VoEnv {
             self.window.clear();
         }
         let failed = report.stage == Stage::Lost;
+        // the keyframes the agent asked for, or the rule's where the rule
+        // decided (no agent, or an agent without the keyframe action)
         let keyframe_charged = match action {
-            Some(a) => a.keyframe == 1,
-            None => inserted,
+            Some(a) if self.config.ablation.keyframe_action => a.keyframe == 1,
+            _ => inserted,
         };
         let mut reward = if decided {
             self.config
@@ -562,7 +594,7 @@ impl VoEnv {
             reward -= self.config.reward.failure;
         }
         let done = failed || self.t + 1 >= self.end;
-        let observation = observe(&report, self.privileged());
+        let observation = self.observe(&report);
         self.valid = observation.valid;
         Step {
             observation,

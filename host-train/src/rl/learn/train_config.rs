@@ -191,6 +191,11 @@ impl TrainConfig {
         }
         if self.run.env == EnvKind::Vo {
             self.vo.vo_config().map_err(|e| bad(&e))?;
+            self.vo
+                .env
+                .ablation
+                .check()
+                .map_err(|e| bad(&format!("vo.env.{e}")))?;
             match &self.vo.synth {
                 None if self.vo.sequences.is_empty() => {
                     return Err(bad(

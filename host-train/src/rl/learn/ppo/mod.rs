@@ -213,6 +213,7 @@ pub struct Trainer<E: Env> {
     /// Each env worker's actor working memory (kept across chunks).
     scratch: Vec<Box<Scratch>>,
     uses_grid: bool,
+    uses_keyframe: bool,
     iteration: usize,
     env_steps: u64,
 }
@@ -229,6 +230,7 @@ impl<E: Env> Trainer<E> {
             norm: RunningNorm::default(),
             rng: Rng::new(config.seed ^ 0x5EED),
             uses_grid: envs.first().is_none_or(|e| e.uses_grid_head()),
+            uses_keyframe: envs.first().is_none_or(|e| e.uses_keyframe_head()),
             observations: Vec::new(),
             episode_return: vec![0.0; envs.len()],
             episode_length: vec![0; envs.len()],
@@ -379,7 +381,10 @@ impl<E: Env> Trainer<E> {
         let ret_all = buffer.returns();
         let mb = self.config.minibatch_size.max(1);
         let clip = self.config.clip_range;
+        // a head without effect (CartPole's grid, an ablated action) is
+        // out of the loss: its log-probability and its entropy
         let grid_w = if self.uses_grid { 1.0f32 } else { 0.0 };
+        let kf_w = if self.uses_keyframe { 1.0f32 } else { 0.0 };
         let imitation = buffer.is_expert();
         stats.imitation = imitation;
         let (mut n_mb, mut ent_sum, mut kl_sum, mut clip_sum, mut vl_sum, mut pl_sum, mut gn_sum) =
@@ -426,11 +431,11 @@ impl<E: Env> Trainer<E> {
                 let (logits, value) = self.model.forward(&batch);
                 let lp_kf = log_softmax(logits.clone().slice([0..b, 0..N_KEYFRAME]), 1);
                 let lp_grid = log_softmax(logits.slice([0..b, N_KEYFRAME..N_LOGITS]), 1);
-                let log_prob = lp_kf.clone().gather(1, kf_idx.clone())
+                let log_prob = lp_kf.clone().gather(1, kf_idx.clone()).mul_scalar(kf_w)
                     + lp_grid.clone().gather(1, grid_idx).mul_scalar(grid_w);
                 let ent_kf = (lp_kf.clone().exp() * lp_kf.clone()).sum_dim(1).neg();
                 let ent_grid = (lp_grid.clone().exp() * lp_grid).sum_dim(1).neg();
-                let entropy = (ent_kf + ent_grid.mul_scalar(grid_w)).mean();
+                let entropy = (ent_kf.mul_scalar(kf_w) + ent_grid.mul_scalar(grid_w)).mean();
                 let log_ratio = log_prob.clone() - old_lp;
                 let ratio = log_ratio.clone().exp();
                 let pg1 = adv.clone() * ratio.clone();
@@ -442,7 +447,12 @@ impl<E: Env> Trainer<E> {
                     // the grid head a constant that PPO never moved (the
                     // shipped agent picks 25 px on every step). The grid
                     // head stays as initialised, for PPO to learn.
-                    lp_kf.clone().gather(1, kf_idx.clone()).mean().neg()
+                    lp_kf
+                        .clone()
+                        .gather(1, kf_idx.clone())
+                        .mean()
+                        .neg()
+                        .mul_scalar(kf_w)
                 } else {
                     pg1.min_pair(pg2).mean().neg()
                 };

@@ -307,10 +307,13 @@ impl<E: Env> Trainer<E> {
             };
             e.value = value;
             let (kf, grid) = row.split_at(N_KEYFRAME.min(row.len()));
-            let mut lp = log_softmax_slice(kf)
-                .get(e.action.keyframe)
-                .copied()
-                .unwrap_or(0.0);
+            let mut lp = 0.0;
+            if self.uses_keyframe {
+                lp += log_softmax_slice(kf)
+                    .get(e.action.keyframe)
+                    .copied()
+                    .unwrap_or(0.0);
+            }
             if self.uses_grid {
                 lp += log_softmax_slice(grid)
                     .get(e.action.grid)
