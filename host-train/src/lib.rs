@@ -5,7 +5,8 @@
 //! ([`runner`]) and its many-sequence scoreboard ([`suite_eval`]), the
 //! heuristic grid search ([`grid_search`]), the study of policies on the
 //! held-out sets ([`study`]), reinforcement learning of the
-//! agent ([`rl`]), and the `rlvo` CLI's commands ([`cli`]).
+//! agent ([`rl`]) and its [`ablation`]s, and the `rlvo` CLI's commands
+//! ([`cli`]).
 #![forbid(unsafe_code)]
 
 pub mod ablation;
