@@ -213,7 +213,7 @@ fn study_end_to_end_on_a_tiny_subset() {
          [[policy]]\nname = \"always\"\npolicy = \"always\"\nprefix = false\n\
          [[policy]]\nname = \"never\"\npolicy = \"never\"\nprefix = false\n\
          [[policy]]\nname = \"random\"\npolicy = \"random\"\nprefix = false\n\
-         [[policy]]\nname = \"agent int8\"\npolicy = \"../models/agent_vo_int8.postcard\"\nconfig = \"../configs/heuristic_svo_min60.toml\"\n"
+         [[policy]]\nname = \"agent int8\"\npolicy = \"../models/agent_vo_int8.postcard\"\nconfig = \"../configs/heuristic_svo_grid.toml\"\n"
     );
     let cfg_path = dir.join("study.toml");
     std::fs::write(&cfg_path, toml).unwrap();
