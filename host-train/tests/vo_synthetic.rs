@@ -15,8 +15,10 @@ fn a_starving_map_takes_its_seeds_early_and_resets_less() {
     let spec = SynthSpec::training(WorldFamily::Hall, 900_102, 300).unwrap();
     let frames = RenderedFrames::new(&SynthSequence::new(spec).unwrap(), None).unwrap();
     let run = |relax: f64| {
-        let mut config = vo_core::Config::default();
-        config.seed_starving_relax = relax;
+        let config = vo_core::Config {
+            seed_starving_relax: relax,
+            ..vo_core::Config::default()
+        };
         let out = run_vo(&frames, config, &mut BuiltinPolicy::Heuristic, None, false).unwrap();
         let tracked = out
             .rows
