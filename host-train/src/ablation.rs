@@ -88,6 +88,13 @@ impl Ablation {
         Ok(a)
     }
 
+    /// [`Ablation::parse`] of a `--ablation` command-line value (errors
+    /// name the flag).
+    pub fn parse_flag(list: &str) -> crate::error::Result<Ablation> {
+        Ablation::parse(list)
+            .map_err(|e| crate::error::Error::InvalidArgument(format!("--ablation: {e}")))
+    }
+
     /// The removed parts in [`Ablation::parse`]'s names ("none" for the
     /// full agent).
     pub fn label(&self) -> String {

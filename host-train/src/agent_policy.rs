@@ -104,11 +104,6 @@ impl AgentPolicy {
         self
     }
 
-    /// What the agent sees and decides.
-    pub fn ablation(&self) -> Ablation {
-        self.ablation
-    }
-
     /// "f32" or "int8".
     pub fn kind(&self) -> &'static str {
         self.model.kind()
@@ -208,8 +203,7 @@ pub fn with_ablation(choice: PolicyChoice, ablation: Option<&str>) -> Result<Pol
     let Some(list) = ablation else {
         return Ok(choice);
     };
-    let a =
-        Ablation::parse(list).map_err(|e| Error::InvalidArgument(format!("--ablation: {e}")))?;
+    let a = Ablation::parse_flag(list)?;
     Ok(match choice {
         PolicyChoice::Agent(p) => PolicyChoice::Agent(p.with_ablation(a)),
         builtin => builtin,

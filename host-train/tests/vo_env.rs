@@ -192,12 +192,10 @@ fn evaluation_baseline_is_the_heuristic_not_never() {
     assert!(heuristic.keyframes_per_100 < always.keyframes_per_100);
 }
 
-/// `privileged_horizon`: the privileged ground-truth motion reaches
-/// `h` frames ahead (clamped at the episode end), at every tracked step.
-#[test]
-fn privileged_motion_looks_the_configured_horizon_ahead() {
+/// The first synthetic validation sequence of an office-only
+/// configuration (40 frames of 640x480 with training photometrics).
+fn office_validation_sequence() -> Arc<host_train::synth::SynthSequence> {
     use host_train::rl::env::synth_source::{SynthEnvConfig, SynthEpisodes};
-    use host_train::rl::env::vo_env::Episode;
     let config = SynthEnvConfig {
         worlds: vec!["office".into()],
         frames: 10,
@@ -207,7 +205,15 @@ fn privileged_motion_looks_the_configured_horizon_ahead() {
         validation_seed: 1_000_003,
         ..SynthEnvConfig::default()
     };
-    let seq = SynthEpisodes::new(&config).unwrap().validation().unwrap()[0].clone();
+    SynthEpisodes::new(&config).unwrap().validation().unwrap()[0].clone()
+}
+
+/// `privileged_horizon`: the privileged ground-truth motion reaches
+/// `h` frames ahead (clamped at the episode end), at every tracked step.
+#[test]
+fn privileged_motion_looks_the_configured_horizon_ahead() {
+    use host_train::rl::env::vo_env::Episode;
+    let seq = office_validation_sequence();
     let poses = seq.poses().to_vec();
     let n = poses.len();
     for horizon in [1usize, 4] {
@@ -307,18 +313,8 @@ fn the_action_decides_on_the_frame_the_observation_showed() {
 #[test]
 fn an_ablated_input_is_empty_and_an_ablated_action_changes_nothing() {
     use host_train::ablation::Ablation;
-    use host_train::rl::env::synth_source::{SynthEnvConfig, SynthEpisodes};
     use host_train::rl::env::vo_env::Episode;
-    let config = SynthEnvConfig {
-        worlds: vec!["office".into()],
-        frames: 10,
-        scale: 1.0,
-        validation_sequences: 1,
-        validation_frames: 40,
-        validation_seed: 1_000_003,
-        ..SynthEnvConfig::default()
-    };
-    let seq = SynthEpisodes::new(&config).unwrap().validation().unwrap()[0].clone();
+    let seq = office_validation_sequence();
     type Trace = Vec<(bool, f32, Option<[f64; 3]>, usize, [f32; 7])>;
     let run = |ablation: Ablation, action: Action| -> Trace {
         let env_config = VoEnvConfig {

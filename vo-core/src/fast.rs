@@ -282,7 +282,7 @@ fn score_segment_into(rows: &[&[u8]; 7], xa: usize, threshold: u8, out: &mut [u1
 ///
 /// Each cell row is scored row by row over runs of neighbouring free cells
 /// (so the NMS margin between two cells is scored once), into a 3-row ring
-/// of scores (3 x 514 `u16`, about 3 KiB of stack; the whole
+/// of scores (3 x `RING_W` `u16`, about 3 KiB of stack; the whole
 /// detector takes about 4.5 KiB, where the per-cell score block it replaced
 /// alone took 8.7 KiB).
 pub fn detect_grid(

@@ -63,9 +63,9 @@ pub(crate) fn trainer_for(config: &TrainConfig, envs: Vec<VoEnv>) -> Trainer<VoE
 pub fn run_eval(args: RlEvalArgs) -> Result<(), Box<dyn std::error::Error>> {
     let (mut config, _) = TrainConfig::load(&args.config)?;
     if let Some(list) = &args.ablation {
-        let a = Ablation::parse(list).map_err(|e| format!("--ablation: {e}"))?;
-        config.vo.env.ablation = a;
-        config.run.out_dir = a.out_dir(&config.run.out_dir);
+        config
+            .ablate(Ablation::parse_flag(list)?)
+            .map_err(|e| format!("{}: {e}", args.config.display()))?;
     }
     let setup = vo_setup(&config)?;
     let episodes = setup.validation;

@@ -111,17 +111,19 @@ pub fn check_run_dir(dir: &Path, resume: bool, overwrite: bool) -> Result<(), Er
 pub fn run(args: TrainArgs) -> Result<(), Box<dyn std::error::Error>> {
     let text = std::fs::read_to_string(&args.config).map_err(|e| Error::io(&args.config, e))?;
     // bad values first (reported with their line), then the run directory
-    TrainConfig::parse(&text, &args.config)?;
+    let mut config = TrainConfig::parse(&text, &args.config)?;
+    required_out_dir(&text, &args.config)?;
     let ablation = args
         .ablation
         .as_deref()
-        .map(Ablation::parse)
-        .transpose()
-        .map_err(|e| Error::InvalidArgument(format!("--ablation: {e}")))?;
-    let mut out_dir = required_out_dir(&text, &args.config)?;
+        .map(Ablation::parse_flag)
+        .transpose()?;
     if let Some(a) = ablation {
-        out_dir = a.out_dir(&out_dir);
+        config
+            .ablate(a)
+            .map_err(|e| Error::InvalidArgument(format!("{}: {e}", args.config.display())))?;
     }
+    let mut out_dir = config.run.out_dir;
     if let Some(seed) = args.seed {
         out_dir = session::seed_out_dir(&out_dir, seed);
     }

@@ -105,16 +105,9 @@ impl<E: Env> Validator<E> for NoValidation {
 pub fn run(config_path: &Path, options: &SessionOptions) -> Result<SessionSummary> {
     let (mut config, mut text) = TrainConfig::load(config_path)?;
     if let Some(a) = options.ablation.filter(|a| !a.is_full()) {
-        if !config.vo.env.ablation.is_full() {
-            return Err(Error::InvalidArgument(format!(
-                "--ablation {}: {} already sets [vo.env.ablation] ({})",
-                a.label(),
-                config_path.display(),
-                config.vo.env.ablation.label()
-            )));
-        }
-        config.vo.env.ablation = a;
-        config.run.out_dir = a.out_dir(&config.run.out_dir);
+        config
+            .ablate(a)
+            .map_err(|e| Error::InvalidArgument(format!("{}: {e}", config_path.display())))?;
         text.push_str(&a.toml_section());
     }
     if let Some(seed) = options.seed {

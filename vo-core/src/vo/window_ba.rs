@@ -71,8 +71,7 @@ impl<const K: usize> State<K> {
         // keyframes are kept in insertion order: the newest `want` are the
         // last ones, oldest first
         let first = total - want;
-        let n = want;
-        let fixed = n.saturating_sub(free).max(1);
+        let fixed = want.saturating_sub(free).max(1);
         let mut ids = [0u32; BA_MAX_POSES];
         let mut poses = [Se3::identity(); BA_MAX_POSES];
         for ((id, pose), k) in ids
@@ -91,11 +90,11 @@ impl<const K: usize> State<K> {
         };
         let mut window = Window {
             features: &mut self.features,
-            ids: &ids[..n],
+            ids: &ids[..want],
         };
         let Some(_summary) = bundle_adjust(
             &self.cam,
-            &mut poses[..n],
+            &mut poses[..want],
             &mut window,
             &settings,
             &mut self.pts,
@@ -111,7 +110,7 @@ impl<const K: usize> State<K> {
             _summary.steps
         );
         let current = self.frame;
-        for (s, pose) in poses.iter().enumerate().take(n).skip(fixed) {
+        for (s, pose) in poses.iter().enumerate().take(want).skip(fixed) {
             let new = pose.inverse();
             let Some(k) = self.keyframes.get_mut(first + s) else {
                 continue;

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use super::ppo::PpoConfig;
+use crate::ablation::Ablation;
 use crate::dataset::Sequence;
 use crate::error::{Error, Result};
 use crate::rl::env::prerendered::PrerenderedPool;
@@ -247,6 +248,28 @@ pub fn load_vo_pools(config: &TrainConfig) -> Result<(Pool, Pool)> {
     Ok((Arc::new(train), Arc::new(validation)))
 }
 
+impl TrainConfig {
+    /// Apply a command-line ablation (`--ablation`) to this configuration:
+    /// the env removes its parts and the run directory becomes
+    /// `OUT_DIR-<ablation>`. Refused when the configuration sets a
+    /// `[vo.env.ablation]` of its own (two sources for one setting).
+    pub fn ablate(&mut self, ablation: Ablation) -> std::result::Result<(), String> {
+        if ablation.is_full() {
+            return Ok(());
+        }
+        if !self.vo.env.ablation.is_full() {
+            return Err(format!(
+                "--ablation {}: the configuration already sets [vo.env.ablation] ({})",
+                ablation.label(),
+                self.vo.env.ablation.label()
+            ));
+        }
+        self.vo.env.ablation = ablation;
+        self.run.out_dir = ablation.out_dir(&self.run.out_dir);
+        Ok(())
+    }
+}
+
 /// The VO env's episode sources of a `[vo]` section.
 pub struct VoSetup {
     /// Where training episodes come from.
@@ -324,6 +347,21 @@ mod tests {
                 && e.contains("grid_cell_px = 21: must be one of the grid cell sizes 20, 25"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_command_line_ablation_renames_the_run_and_is_given_once() {
+        let base = "[run]\nenv = \"vo\"\nout_dir = \"runs/x\"\n[vo.synth]\nworlds = [\"office\"]\n";
+        let mut c = TrainConfig::parse(base, Path::new("t.toml")).unwrap();
+        c.ablate(Ablation::FULL).unwrap();
+        assert_eq!(c.run.out_dir, PathBuf::from("runs/x"));
+        c.ablate(Ablation::parse("no-grid").unwrap()).unwrap();
+        assert!(!c.vo.env.ablation.grid_action);
+        assert_eq!(c.run.out_dir, PathBuf::from("runs/x-no-grid"));
+        let e = c
+            .ablate(Ablation::parse("no-keypoints").unwrap())
+            .unwrap_err();
+        assert!(e.contains("already sets") && e.contains("no-grid"), "{e}");
     }
 
     #[test]
