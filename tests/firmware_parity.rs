@@ -13,7 +13,7 @@ mod common;
 
 use std::time::Duration;
 
-use firmware_sim::host::run_host_sized;
+use firmware_sim::host::{replay_config, run_host, run_host_sized};
 use firmware_sim::telemetry::decode_stream;
 
 #[test]
@@ -64,4 +64,43 @@ fn qemu_firmware_matches_host_loop_bit_for_bit() {
         .collect();
     assert_eq!(lines.len(), host.frames.len());
     println!("{}", run.stdout);
+}
+
+/// A `NAME=VALUE` setting after the telemetry path is the host loop's
+/// `Config::set`: the flight-controller setting of docs/firmware.md (the
+/// finest detection cell held at 25 px) runs bit for bit the same on QEMU,
+/// and no frame detects with a finer cell than it although the agent asks
+/// for one.
+#[test]
+fn a_setting_runs_the_same_on_qemu_as_on_the_host() {
+    let Some(elf) = common::firmware_elf() else {
+        return;
+    };
+    let replay = common::synthetic_replay(320, 240, 24);
+    let blob = common::shipped_blob("int8");
+    let mut config = replay_config(&replay).unwrap();
+    config.set("grid_cell_min_px", 25.0).unwrap();
+    let host = run_host(&replay, &blob, config).unwrap();
+    let frames = decode_stream(&host.telemetry).unwrap();
+    assert!(frames.iter().all(|f| f.grid_cell_px >= 25));
+    // the shipped agent asks for 20 px cells (grid index 0) here
+    assert!(frames.iter().any(|f| matches!(f.action, Some((_, 0)))));
+
+    let dir = common::scratch("firmware_parity_setting");
+    let (rp, bp, tp) = (
+        dir.join("seq.replay"),
+        dir.join("policy.blob"),
+        dir.join("telemetry.bin"),
+    );
+    std::fs::write(&rp, &replay).unwrap();
+    std::fs::write(&bp, &blob).unwrap();
+    let _ = std::fs::remove_file(&tp);
+    let setting = std::path::Path::new("grid_cell_min_px=25");
+    let run = common::run_qemu(&elf, &[&rp, &bp, &tp, setting], Duration::from_secs(400));
+    assert_eq!(run.code, 0, "firmware failed:\n{}", run.stdout);
+    assert_eq!(
+        std::fs::read(&tp).unwrap(),
+        host.telemetry,
+        "telemetry bytes"
+    );
 }

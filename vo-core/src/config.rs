@@ -35,6 +35,12 @@ pub struct Config {
     pub init: InitMode,
     /// Default feature-grid cell size (level-0 pixels, one of `GRID_CELL_SIZES`).
     pub grid_cell_px: u16,
+    /// Finest grid cell any detection uses (level-0 pixels; 0: no limit,
+    /// else one of `GRID_CELL_SIZES`): a finer decided or default cell is
+    /// coarsened to it. Detection cost grows with the number of cells, so
+    /// this caps what a learned grid head can spend on a budget-bound
+    /// target without retraining it (docs/firmware.md).
+    pub grid_cell_min_px: u16,
     /// FAST intensity threshold.
     pub fast_threshold: u8,
     /// Detection border (pixels).
@@ -208,6 +214,7 @@ impl Default for Config {
             heuristic: KeyframeHeuristic::Svo,
             init: InitMode::GroundTruth,
             grid_cell_px: 30,
+            grid_cell_min_px: 0,
             fast_threshold: 15,
             border_px: 8,
             max_features: 400,
@@ -281,6 +288,8 @@ pub enum Allowed {
     },
     /// One of [`GRID_CELL_SIZES`].
     GridCellSize,
+    /// 0 or one of [`GRID_CELL_SIZES`].
+    GridCellSizeOrZero,
     /// A finite number.
     Finite,
     /// A finite number above zero.
@@ -293,7 +302,10 @@ impl core::fmt::Display for Allowed {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Allowed::Integer { min, max } => write!(f, "a whole number in {min}..={max}"),
-            Allowed::GridCellSize => {
+            Allowed::GridCellSize | Allowed::GridCellSizeOrZero => {
+                if matches!(self, Allowed::GridCellSizeOrZero) {
+                    f.write_str("0 or ")?;
+                }
                 f.write_str("one of the grid cell sizes")?;
                 for (i, s) in GRID_CELL_SIZES.iter().enumerate() {
                     f.write_str(if i == 0 { " " } else { ", " })?;
@@ -455,6 +467,12 @@ impl Config {
         }
     }
 
+    /// The cell a detection asked for `requested` pixels uses: no finer
+    /// than [`Config::grid_cell_min_px`].
+    pub fn detection_cell(&self, requested: u16) -> u16 {
+        requested.max(self.grid_cell_min_px)
+    }
+
     /// Set a numeric field by its name (for grid searches and command lines);
     /// booleans take 0 / 1, enums are set directly. Errors on an unknown name
     /// or an out-of-range value (naming the field, the value given and what
@@ -483,6 +501,7 @@ impl Config {
     fn assign(&mut self, name: &str, value: f64) -> Result<(), ConfigError> {
         match name {
             "grid_cell_px" => self.grid_cell_px = int::<u16>("grid_cell_px", value)?,
+            "grid_cell_min_px" => self.grid_cell_min_px = int::<u16>("grid_cell_min_px", value)?,
             "fast_threshold" => self.fast_threshold = int::<u8>("fast_threshold", value)?,
             "border_px" => self.border_px = int::<u16>("border_px", value)?,
             "max_features" => self.max_features = int::<u16>("max_features", value)?,
@@ -555,6 +574,7 @@ impl Config {
     /// Names of the numeric fields [`Config::set`] accepts.
     pub const FIELDS: &'static [&'static str] = &[
         "grid_cell_px",
+        "grid_cell_min_px",
         "fast_threshold",
         "border_px",
         "max_features",
@@ -617,6 +637,12 @@ impl Config {
             "grid_cell_px",
             self.grid_cell_px.into(),
             Allowed::GridCellSize,
+        )?;
+        check(
+            self.grid_cell_min_px == 0 || GRID_CELL_SIZES.contains(&self.grid_cell_min_px),
+            "grid_cell_min_px",
+            self.grid_cell_min_px.into(),
+            Allowed::GridCellSizeOrZero,
         )?;
         let int = |ok: bool, field, value: u16, min: u32, max: u32| {
             check(ok, field, value.into(), Allowed::Integer { min, max })

@@ -23,6 +23,8 @@ fn sized_defaults_are_the_defaults_from_the_reference_size_up() {
 
 #[test]
 fn set_by_name_validates() {
+    extern crate std;
+    use std::string::ToString;
     let mut c = Config::default();
     c.set("min_tracked", 55.0).unwrap();
     assert_eq!(c.min_tracked, 55);
@@ -31,6 +33,15 @@ fn set_by_name_validates() {
     assert!(c.set("min_tracked", -1.0).is_err());
     assert!(c.set("min_tracked", 1.5).is_err());
     assert!(c.set("grid_cell_px", 21.0).is_err());
+    c.set("grid_cell_min_px", 25.0).unwrap();
+    assert_eq!(c.detection_cell(20), 25);
+    assert_eq!(c.detection_cell(35), 35);
+    assert_eq!(
+        c.set("grid_cell_min_px", 21.0).unwrap_err().to_string(),
+        "grid_cell_min_px = 21: must be 0 or one of the grid cell sizes 20, 25, 30, 35, 40"
+    );
+    c.set("grid_cell_min_px", 0.0).unwrap();
+    assert_eq!(c.detection_cell(20), 20);
     assert_eq!(c.set("no_such_field", 1.0), Err(ConfigError::UnknownName));
     for f in Config::FIELDS {
         let mut d = Config::default();

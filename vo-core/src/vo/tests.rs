@@ -130,6 +130,48 @@ fn track_then_decide_equals_process_and_decides_on_the_tracked_frame() {
     assert!(open > 50, "only {open} agent steps");
 }
 
+/// A finest cell coarsens every finer detection (the default cell and the
+/// decided ones) and nothing else: requests for 20 px under a 30 px floor
+/// run exactly as a VO whose cell is 30 px; a cell outside the table is
+/// still refused.
+#[test]
+fn the_finest_cell_coarsens_finer_detections_to_it() {
+    let floored = Config {
+        grid_cell_px: 20,
+        grid_cell_min_px: 30,
+        ..fine_grid()
+    };
+    let plain = Config {
+        grid_cell_px: 30,
+        grid_cell_min_px: 0,
+        ..fine_grid()
+    };
+    let (mut a, mut b) = (new_vo(floored), new_vo(plain));
+    let mut decided = 0;
+    for k in 0..40 {
+        let (gt, img) = room_frame(k, 0.08);
+        let view = ImageView::new(&img, 376, 240).unwrap();
+        let t = k as f64 * 0.05;
+        let ra = a.track(view, t, Some(&gt)).unwrap().clone();
+        let rb = b.track(view, t, Some(&gt)).unwrap().clone();
+        assert_eq!(ra, rb, "frame {k}");
+        if !ra.is_agent_step() {
+            continue;
+        }
+        let ask = |grid| Decisions {
+            keyframe: Some(k % 3 == 0),
+            grid_cell_px: Some(grid),
+        };
+        assert_eq!(a.decide(ask(21)).err(), Some(Error::InvalidConfig));
+        let ra = a.decide(ask(20)).unwrap().clone();
+        let rb = b.decide(ask(30)).unwrap().clone();
+        assert_eq!(ra, rb, "frame {k}");
+        assert_eq!(ra.grid_cell_px, 30);
+        decided += 1;
+    }
+    assert!(decided > 20, "only {decided} decisions");
+}
+
 #[test]
 fn reset_with_an_open_decision_keeps_the_frame_counter_running() {
     let mut vo = new_vo(fine_grid());
