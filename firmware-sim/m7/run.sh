@@ -2,8 +2,11 @@
 # Build the Cortex-M7 firmware image and run it on QEMU (mps2-an500).
 #
 #   bash firmware-sim/m7/run.sh                    build, then the CI check (below)
-#   bash firmware-sim/m7/run.sh REPLAY BLOB [OUT]  run on a replay + agent blob; OUT gets
-#                                                  the firmware's telemetry (postcard frames)
+#   bash firmware-sim/m7/run.sh REPLAY BLOB [OUT [NAME=VALUE ...]]
+#                                                  run on a replay + agent blob; OUT gets
+#                                                  the firmware's telemetry (postcard frames);
+#                                                  each NAME=VALUE is a VO setting
+#                                                  (`Config::set`, e.g. grid_cell_min_px=25)
 #   bash firmware-sim/m7/run.sh --build-only       build, report flash / RAM against the
 #                                                  STM32H743-class budget
 #   bash firmware-sim/m7/run.sh --ci               the CI check: a short replay (the
