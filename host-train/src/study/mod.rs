@@ -332,6 +332,8 @@ pub struct StudyResult {
     pub prefix: Vec<bool>,
     /// Whether each is a learned agent (a blob).
     pub learned: Vec<bool>,
+    /// The ablation each runs with (`None`: the full agent, or a rule).
+    pub ablations: Vec<Option<String>>,
     /// Index of the agent the targets are checked for.
     pub agent: Option<usize>,
     /// Index of the baseline of the targets.
@@ -567,6 +569,7 @@ pub fn run(cfg: &StudyConfig, jobs: usize, progress: bool) -> Result<StudyResult
             .iter()
             .map(|p| matches!(p.decider, Decider::Agent(_)))
             .collect(),
+        ablations: cfg.policy.iter().map(|p| p.ablation.clone()).collect(),
         agent: index(&cfg.study.agent),
         reference: index(&cfg.study.reference),
         init: cfg.study.init.clone(),

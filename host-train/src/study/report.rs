@@ -1,8 +1,8 @@
 //! The markdown of `docs/results/study.md`: the paper's tables per
 //! evaluation set (per-sequence ATE with "-" for a failure, average,
 //! completion, keyframes, ms/frame), the common-prefix and up-to-failure
-//! ATEs, the action usage, and the targets of the agent against its
-//! baseline.
+//! ATEs, the action usage, the targets of the agent against its
+//! baseline, and its ablations against it.
 
 use vo_core::GRID_CELL_SIZES;
 
@@ -83,6 +83,9 @@ pub fn markdown(r: &StudyResult, prov: &Provenance) -> String {
     s += &summary(r);
     if let (Some(a), Some(b)) = (r.agent, r.reference) {
         s += &targets(r, a, b);
+    }
+    if let Some(a) = r.agent {
+        s += &ablations(r, a);
     }
     for set in &r.sets {
         s += &set_section(r, set);
@@ -285,6 +288,86 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
         _ => s += "| real KITTI 07 completed, ATE <= 1.1x the baseline's | not measured (slice absent) | **not met** |\n",
     }
     s + "\n"
+}
+
+/// Sequences policy `p` completed, over every set that ran.
+fn completions(r: &StudyResult, p: usize) -> usize {
+    r.sets
+        .iter()
+        .filter(|x| x.skipped.is_none())
+        .flat_map(|x| &x.sequences)
+        .filter(|q| q.runs[p].result.completed)
+        .count()
+}
+
+/// The reference's ablation target: each ablated agent is worse than the
+/// full agent `a` on completions or on the mean pairwise common-prefix ATE,
+/// over every sequence of the study.
+fn ablations(r: &StudyResult, a: usize) -> String {
+    let ablated: Vec<usize> = (0..r.policies.len())
+        .filter(|&p| p != a && r.ablations[p].is_some())
+        .collect();
+    if ablated.is_empty() {
+        return String::new();
+    }
+    let n: usize = r
+        .sets
+        .iter()
+        .filter(|x| x.skipped.is_none())
+        .map(|x| x.sequences.len())
+        .sum();
+    let an = &r.policies[a];
+    let mut s = format!(
+        "## Ablations against {an}\n\nEach ablation against the full agent over all {n} \
+         sequences: completed, and the mean ATE on the prefix both tracked (pairwise common \
+         prefix, over every sequence where both have one). The target: each ablation is worse \
+         on completions or on ATE.\n\n\
+         | ablation | removed | completed vs {an} | mean common-prefix ATE (m) vs {an} | keyframes vs {an} | worse |\n\
+         |---|---|---|---|---|---|\n"
+    );
+    let kf = |p: usize| -> usize {
+        r.sets
+            .iter()
+            .flat_map(|x| &x.sequences)
+            .map(|q| q.runs[p].result.keyframes)
+            .sum()
+    };
+    let mut all = true;
+    for p in ablated {
+        let (mut vp, mut va) = (Vec::new(), Vec::new());
+        for q in r.sets.iter().flat_map(|x| &x.sequences) {
+            if let Some((x, y)) = q.pair_prefix_ate(p, a) {
+                vp.push(x);
+                va.push(y);
+            }
+        }
+        let (cp, ca) = (completions(r, p), completions(r, a));
+        let (ate, ate_worse) = match (mean(&vp), mean(&va)) {
+            (Some(mp), Some(ma)) => (
+                format!(
+                    "{mp:.4} vs {ma:.4} ({}, n={})",
+                    change(mp / ma - 1.0),
+                    vp.len()
+                ),
+                mp > ma,
+            ),
+            _ => ("no sequence with both".into(), false),
+        };
+        let worse = cp < ca || ate_worse;
+        all &= worse;
+        s += &format!(
+            "| {} | {} | {cp} vs {ca} | {ate} | {} vs {} | {} |\n",
+            r.policies[p],
+            r.ablations[p].as_deref().unwrap_or_default(),
+            kf(p),
+            kf(a),
+            if worse { "yes" } else { "**no**" }
+        );
+    }
+    s + &format!(
+        "\nEach ablation worse than {an} on ATE or completions: {}.\n\n",
+        verdict(all)
+    )
 }
 
 fn set_section(r: &StudyResult, set: &SetResult) -> String {

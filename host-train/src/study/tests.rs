@@ -213,7 +213,8 @@ fn study_end_to_end_on_a_tiny_subset() {
          [[policy]]\nname = \"always\"\npolicy = \"always\"\nprefix = false\n\
          [[policy]]\nname = \"never\"\npolicy = \"never\"\nprefix = false\n\
          [[policy]]\nname = \"random\"\npolicy = \"random\"\nprefix = false\n\
-         [[policy]]\nname = \"agent int8\"\npolicy = \"../models/agent_vo_int8.postcard\"\nconfig = \"../configs/heuristic_svo_grid.toml\"\n"
+         [[policy]]\nname = \"agent int8\"\npolicy = \"../models/agent_vo_int8.postcard\"\nconfig = \"../configs/heuristic_svo_grid.toml\"\n\
+         [[policy]]\nname = \"no grid\"\npolicy = \"../models/agent_vo_int8.postcard\"\nconfig = \"../configs/heuristic_svo_grid.toml\"\nablation = \"no-grid\"\nprefix = false\n"
     );
     let cfg_path = dir.join("study.toml");
     std::fs::write(&cfg_path, toml).unwrap();
@@ -302,7 +303,46 @@ fn study_end_to_end_on_a_tiny_subset() {
         }
     }
     // only the blob is learned; a constant learned grid head is called out
-    assert_eq!(r.learned, [false, false, false, false, false, false, true]);
+    assert_eq!(
+        r.learned,
+        [false, false, false, false, false, false, true, true]
+    );
+    assert_eq!(r.ablations[7].as_deref(), Some("no-grid"));
+    assert!(r.ablations[..7].iter().all(Option::is_none));
+    // the ablation without the grid action keeps the configured cell, and
+    // its row says whether it is worse than the full agent, recomputed here
+    assert!(
+        md.contains("no grid: the grid head is constant, 25 px"),
+        "{md}"
+    );
+    let done = |p: usize| -> usize {
+        r.sets
+            .iter()
+            .flat_map(|s| &s.sequences)
+            .filter(|q| q.runs[p].result.completed)
+            .count()
+    };
+    let pairs: Vec<(f64, f64)> = r
+        .sets
+        .iter()
+        .flat_map(|s| &s.sequences)
+        .filter_map(|q| q.pair_prefix_ate(7, 6))
+        .collect();
+    let m = |f: fn(&(f64, f64)) -> f64| pairs.iter().map(f).sum::<f64>() / pairs.len() as f64;
+    let worse = done(7) < done(6) || (!pairs.is_empty() && m(|p| p.0) > m(|p| p.1));
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| no grid | no-grid |"))
+        .unwrap_or_else(|| panic!("{md}"));
+    assert!(md.contains("## Ablations against agent int8"));
+    assert!(
+        row.contains(&format!("| {} vs {} |", done(7), done(6))),
+        "{row}"
+    );
+    assert!(
+        row.ends_with(if worse { "| yes |" } else { "| **no** |" }),
+        "{row}"
+    );
     let mut agent = ActionUsage::default();
     for q in r.sets.iter().flat_map(|s| &s.sequences) {
         agent.add(&q.runs[6].usage);
