@@ -136,15 +136,7 @@ fn qemu_int8_firmware_matches_host_loop_and_rlvo_run() {
     let replay = common::synthetic_replay(320, 240, 24);
     let blob = common::shipped_blob("int8");
     let host = run_host_sized(&replay, &blob).unwrap();
-    let dir = common::scratch("agent_parity");
-    let (rp, bp, tp) = (
-        dir.join("seq.replay"),
-        dir.join("int8.postcard"),
-        dir.join("telemetry.bin"),
-    );
-    std::fs::write(&rp, &replay).unwrap();
-    std::fs::write(&bp, &blob).unwrap();
-    let _ = std::fs::remove_file(&tp);
+    let (rp, bp, tp) = common::qemu_inputs("agent_parity", &replay, &blob);
     let qemu = common::run_qemu(&elf, &[&rp, &bp, &tp], Duration::from_secs(400));
     assert_eq!(qemu.code, 0, "firmware failed:\n{}", qemu.stdout);
     println!("{}", qemu.stdout);
@@ -155,7 +147,7 @@ fn qemu_int8_firmware_matches_host_loop_and_rlvo_run() {
     assert_same(&telemetry, &runner(&replay, &blob), &grid_table(&blob));
 
     // the int8 image refuses an f32 blob with a typed error
-    let f32_path = dir.join("f32.postcard");
+    let f32_path = common::scratch("agent_parity").join("f32.postcard");
     std::fs::write(&f32_path, common::shipped_blob("f32")).unwrap();
     let run = common::run_qemu(&elf, &[&rp, &f32_path], Duration::from_secs(60));
     assert_eq!(run.code, 1, "{}", run.stdout);

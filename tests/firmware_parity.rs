@@ -28,15 +28,7 @@ fn qemu_firmware_matches_host_loop_bit_for_bit() {
     // a meaningful comparison: the VO tracks and the agent decides
     assert!(host.totals.agent_steps >= 15, "{:?}", host.totals);
 
-    let dir = common::scratch("firmware_parity");
-    let (rp, bp, tp) = (
-        dir.join("seq.replay"),
-        dir.join("policy.blob"),
-        dir.join("telemetry.bin"),
-    );
-    std::fs::write(&rp, &replay).unwrap();
-    std::fs::write(&bp, &blob).unwrap();
-    let _ = std::fs::remove_file(&tp);
+    let (rp, bp, tp) = common::qemu_inputs("firmware_parity", &replay, &blob);
     let run = common::run_qemu(&elf, &[&rp, &bp, &tp], Duration::from_secs(400));
     assert_eq!(run.code, 0, "firmware failed:\n{}", run.stdout);
     let fw = std::fs::read(&tp).unwrap();
@@ -86,15 +78,7 @@ fn a_setting_runs_the_same_on_qemu_as_on_the_host() {
     // the shipped agent asks for 20 px cells (grid index 0) here
     assert!(frames.iter().any(|f| matches!(f.action, Some((_, 0)))));
 
-    let dir = common::scratch("firmware_parity_setting");
-    let (rp, bp, tp) = (
-        dir.join("seq.replay"),
-        dir.join("policy.blob"),
-        dir.join("telemetry.bin"),
-    );
-    std::fs::write(&rp, &replay).unwrap();
-    std::fs::write(&bp, &blob).unwrap();
-    let _ = std::fs::remove_file(&tp);
+    let (rp, bp, tp) = common::qemu_inputs("firmware_parity_setting", &replay, &blob);
     let setting = std::path::Path::new("grid_cell_min_px=25");
     let run = common::run_qemu(&elf, &[&rp, &bp, &tp, setting], Duration::from_secs(400));
     assert_eq!(run.code, 0, "firmware failed:\n{}", run.stdout);

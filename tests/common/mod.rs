@@ -18,6 +18,21 @@ pub fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// The firmware's three inputs in the scratch folder `name`: the replay and
+/// the blob written, the telemetry path cleared of an earlier run's output.
+pub fn qemu_inputs(name: &str, replay: &[u8], blob: &[u8]) -> (PathBuf, PathBuf, PathBuf) {
+    let dir = scratch(name);
+    let (rp, bp, tp) = (
+        dir.join("seq.replay"),
+        dir.join("policy.blob"),
+        dir.join("telemetry.bin"),
+    );
+    std::fs::write(&rp, replay).expect("write replay");
+    std::fs::write(&bp, blob).expect("write blob");
+    let _ = std::fs::remove_file(&tp);
+    (rp, bp, tp)
+}
+
 /// Newest modification time of the files under `dir`.
 fn newest(dir: &Path) -> Option<SystemTime> {
     let mut best = None;

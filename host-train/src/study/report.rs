@@ -248,13 +248,7 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
         per_set.join("; "),
         verdict(worst_ok && !per_set.is_empty())
     );
-    let kf = |p: usize| -> usize {
-        sets.iter()
-            .flat_map(|x| &x.sequences)
-            .map(|q| q.runs[p].result.keyframes)
-            .sum()
-    };
-    let (ka, kb) = (kf(a), kf(b));
+    let (ka, kb) = (keyframes(r, a), keyframes(r, b));
     let fewer = if kb == 0 {
         0.0
     } else {
@@ -300,6 +294,16 @@ fn completions(r: &StudyResult, p: usize) -> usize {
         .count()
 }
 
+/// Keyframes policy `p` inserted, over every set that ran.
+fn keyframes(r: &StudyResult, p: usize) -> usize {
+    r.sets
+        .iter()
+        .filter(|x| x.skipped.is_none())
+        .flat_map(|x| &x.sequences)
+        .map(|q| q.runs[p].result.keyframes)
+        .sum()
+}
+
 /// The reference's ablation target: each ablated agent is worse than the
 /// full agent `a` on completions or on the mean pairwise common-prefix ATE,
 /// over every sequence of the study.
@@ -325,13 +329,6 @@ fn ablations(r: &StudyResult, a: usize) -> String {
          | ablation | removed | completed vs {an} | mean common-prefix ATE (m) vs {an} | keyframes vs {an} | worse |\n\
          |---|---|---|---|---|---|\n"
     );
-    let kf = |p: usize| -> usize {
-        r.sets
-            .iter()
-            .flat_map(|x| &x.sequences)
-            .map(|q| q.runs[p].result.keyframes)
-            .sum()
-    };
     let mut all = true;
     for p in ablated {
         let (mut vp, mut va) = (Vec::new(), Vec::new());
@@ -359,8 +356,8 @@ fn ablations(r: &StudyResult, a: usize) -> String {
             "| {} | {} | {cp} vs {ca} | {ate} | {} vs {} | {} |\n",
             r.policies[p],
             r.ablations[p].as_deref().unwrap_or_default(),
-            kf(p),
-            kf(a),
+            keyframes(r, p),
+            keyframes(r, a),
             if worse { "yes" } else { "**no**" }
         );
     }
