@@ -473,6 +473,12 @@ impl Config {
         requested.max(self.grid_cell_min_px)
     }
 
+    /// The cell a detection uses when no decision chose one: the configured
+    /// [`Config::grid_cell_px`], no finer than [`Config::grid_cell_min_px`].
+    pub fn default_detection_cell(&self) -> u16 {
+        self.detection_cell(self.grid_cell_px)
+    }
+
     /// Set a numeric field by its name (for grid searches and command lines);
     /// booleans take 0 / 1, enums are set directly. Errors on an unknown name
     /// or an out-of-range value (naming the field, the value given and what

@@ -36,12 +36,15 @@ fn set_by_name_validates() {
     c.set("grid_cell_min_px", 25.0).unwrap();
     assert_eq!(c.detection_cell(20), 25);
     assert_eq!(c.detection_cell(35), 35);
+    c.set("grid_cell_px", 20.0).unwrap();
+    assert_eq!(c.default_detection_cell(), 25);
     assert_eq!(
         c.set("grid_cell_min_px", 21.0).unwrap_err().to_string(),
         "grid_cell_min_px = 21: must be 0 or one of the grid cell sizes 20, 25, 30, 35, 40"
     );
     c.set("grid_cell_min_px", 0.0).unwrap();
     assert_eq!(c.detection_cell(20), 20);
+    assert_eq!(c.default_detection_cell(), 20);
     assert_eq!(c.set("no_such_field", 1.0), Err(ConfigError::UnknownName));
     for f in Config::FIELDS {
         let mut d = Config::default();

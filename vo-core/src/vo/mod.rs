@@ -225,7 +225,7 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         timestamp: f64,
         ground_truth: Option<&Se3>,
     ) -> Result<&FrameReport<K>, Error> {
-        let grid_px = self.st.cfg.detection_cell(self.st.cfg.grid_cell_px);
+        let grid_px = self.st.cfg.default_detection_cell();
         self.track_with(Some(image), timestamp, ground_truth, grid_px)?;
         Ok(&self.st.report)
     }
@@ -251,7 +251,7 @@ impl<S: AsRef<[u8]> + AsMut<[u8]>, const K: usize> Vo<S, K> {
         timestamp: f64,
         ground_truth: Option<&Se3>,
     ) -> Result<&FrameReport<K>, Error> {
-        let grid_px = self.st.cfg.detection_cell(self.st.cfg.grid_cell_px);
+        let grid_px = self.st.cfg.default_detection_cell();
         self.track_with(None, timestamp, ground_truth, grid_px)?;
         Ok(&self.st.report)
     }

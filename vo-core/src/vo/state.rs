@@ -178,7 +178,7 @@ impl<const K: usize> State<K> {
                             timestamp,
                             inliers,
                         });
-                        let grid = self.cfg.detection_cell(self.cfg.grid_cell_px);
+                        let grid = self.cfg.default_detection_cell();
                         self.fill_report(
                             previous_stage,
                             timestamp,
