@@ -346,6 +346,18 @@ pub struct StudyResult {
     pub hard_seeds: Vec<u64>,
 }
 
+impl StudyResult {
+    /// The sets that ran (a set is skipped when its data is absent).
+    pub fn sets_run(&self) -> impl Iterator<Item = &SetResult> {
+        self.sets.iter().filter(|x| x.skipped.is_none())
+    }
+
+    /// Every sequence of the sets that ran.
+    pub fn sequences_run(&self) -> impl Iterator<Item = &SequenceRecord> {
+        self.sets_run().flat_map(|x| &x.sequences)
+    }
+}
+
 enum Source {
     Synth(Box<SynthSpec>),
     Dataset(PathBuf),

@@ -99,7 +99,7 @@ fn summary(r: &StudyResult) -> String {
         "## Summary\n\nCompleted sequences / mean common-prefix ATE (m) / keyframes, per set:\n\n",
     );
     s += &header_row(&["set"], &r.policies);
-    for set in r.sets.iter().filter(|x| x.skipped.is_none()) {
+    for set in r.sets_run() {
         s += &format!("| {} |", set.name);
         let means = prefix_means(set, r.policies.len());
         for (p, m) in means.iter().enumerate() {
@@ -120,7 +120,7 @@ fn summary(r: &StudyResult) -> String {
     // a learned head that never varies is a finding, not a detail
     for (p, name) in r.policies.iter().enumerate().filter(|(p, _)| r.learned[*p]) {
         let mut u = super::ActionUsage::default();
-        for q in r.sets.iter().flat_map(|x| &x.sequences) {
+        for q in r.sequences_run() {
             u.add(&q.runs[p].usage);
         }
         if let Some(k) = u.cells.iter().position(|&c| c > 0 && c == u.steps) {
@@ -185,7 +185,7 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
          (pairwise common prefix), over every sequence where both have one.\n\n\
          | target | measured | verdict |\n|---|---|---|\n"
     );
-    let sets: Vec<&SetResult> = r.sets.iter().filter(|x| x.skipped.is_none()).collect();
+    let sets: Vec<&SetResult> = r.sets_run().collect();
     // completions on every set
     let mut rows = Vec::new();
     let mut ok = true;
@@ -263,7 +263,7 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
         "| >= 20 % fewer keyframes | {ka} vs {kb} ({change}) | {} |\n",
         verdict(fewer >= 0.20)
     );
-    match r.sets.iter().find(|x| x.name == super::KITTI07_SET && x.skipped.is_none()) {
+    match r.sets_run().find(|x| x.name == super::KITTI07_SET) {
         Some(set) if !set.sequences.is_empty() => {
             let q = &set.sequences[0];
             let (ra, rb) = (&q.runs[a], &q.runs[b]);
@@ -286,22 +286,14 @@ fn targets(r: &StudyResult, a: usize, b: usize) -> String {
 
 /// Sequences policy `p` completed, over every set that ran.
 fn completions(r: &StudyResult, p: usize) -> usize {
-    r.sets
-        .iter()
-        .filter(|x| x.skipped.is_none())
-        .flat_map(|x| &x.sequences)
+    r.sequences_run()
         .filter(|q| q.runs[p].result.completed)
         .count()
 }
 
 /// Keyframes policy `p` inserted, over every set that ran.
 fn keyframes(r: &StudyResult, p: usize) -> usize {
-    r.sets
-        .iter()
-        .filter(|x| x.skipped.is_none())
-        .flat_map(|x| &x.sequences)
-        .map(|q| q.runs[p].result.keyframes)
-        .sum()
+    r.sequences_run().map(|q| q.runs[p].result.keyframes).sum()
 }
 
 /// The reference's ablation target: each ablated agent is worse than the
@@ -314,12 +306,7 @@ fn ablations(r: &StudyResult, a: usize) -> String {
     if ablated.is_empty() {
         return String::new();
     }
-    let n: usize = r
-        .sets
-        .iter()
-        .filter(|x| x.skipped.is_none())
-        .map(|x| x.sequences.len())
-        .sum();
+    let n = r.sequences_run().count();
     let an = &r.policies[a];
     let mut s = format!(
         "## Ablations against {an}\n\nEach ablation against the full agent over all {n} \
@@ -332,7 +319,7 @@ fn ablations(r: &StudyResult, a: usize) -> String {
     let mut all = true;
     for p in ablated {
         let (mut vp, mut va) = (Vec::new(), Vec::new());
-        for q in r.sets.iter().flat_map(|x| &x.sequences) {
+        for q in r.sequences_run() {
             if let Some((x, y)) = q.pair_prefix_ate(p, a) {
                 vp.push(x);
                 va.push(y);
