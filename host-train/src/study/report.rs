@@ -117,20 +117,35 @@ fn summary(r: &StudyResult) -> String {
         }
         s += "\n";
     }
-    // a learned head that never varies is a finding, not a detail
+    // a learned head that never varies is a finding, not a detail; a head
+    // an ablation removed is constant by construction and is named as such
     for (p, name) in r.policies.iter().enumerate().filter(|(p, _)| r.learned[*p]) {
+        let kept = r.ablations[p]
+            .as_deref()
+            .and_then(|a| crate::ablation::Ablation::parse(a).ok())
+            .unwrap_or_default();
         let mut u = super::ActionUsage::default();
         for q in r.sequences_run() {
             u.add(&q.runs[p].usage);
         }
         if let Some(k) = u.cells.iter().position(|&c| c > 0 && c == u.steps) {
+            let what = if kept.grid_action {
+                "the grid head is constant"
+            } else {
+                "no grid action (ablation): the configured cell"
+            };
             s += &format!(
-                "\n{name}: the grid head is constant, {} px on all {} agent steps of the study.\n",
+                "\n{name}: {what}, {} px on all {} agent steps of the study.\n",
                 GRID_CELL_SIZES[k], u.steps
             );
         }
         if u.steps > 0 && (u.keyframe_yes == 0 || u.keyframe_yes == u.steps) {
-            s += &format!("\n{name}: the keyframe head is constant over the study.\n");
+            let what = if kept.keyframe_action {
+                "the keyframe head is constant over the study"
+            } else {
+                "no keyframe action (ablation): the rule decides keyframes"
+            };
+            s += &format!("\n{name}: {what}.\n");
         }
     }
     for set in r.sets.iter().filter(|x| x.skipped.is_some()) {
