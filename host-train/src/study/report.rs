@@ -132,7 +132,7 @@ fn summary(r: &StudyResult) -> String {
             let what = if kept.grid_action {
                 "the grid head is constant"
             } else {
-                "no grid action (ablation): the configured cell"
+                "grid action removed by the ablation: the configured cell"
             };
             s += &format!(
                 "\n{name}: {what}, {} px on all {} agent steps of the study.\n",
@@ -143,7 +143,7 @@ fn summary(r: &StudyResult) -> String {
             let what = if kept.keyframe_action {
                 "the keyframe head is constant over the study"
             } else {
-                "no keyframe action (ablation): the rule decides keyframes"
+                "keyframe action removed by the ablation: the rule decides keyframes"
             };
             s += &format!("\n{name}: {what}.\n");
         }

@@ -312,7 +312,7 @@ fn study_end_to_end_on_a_tiny_subset() {
     // the ablation without the grid action keeps the configured cell, and
     // its row says whether it is worse than the full agent, recomputed here
     assert!(
-        md.contains("no grid: no grid action (ablation): the configured cell, 25 px"),
+        md.contains("no grid: grid action removed by the ablation: the configured cell, 25 px"),
         "{md}"
     );
     assert!(!md.contains("no grid: the grid head is constant"), "{md}");
