@@ -185,6 +185,8 @@ enum Decider {
 pub struct Prepared {
     /// The entry it came from.
     pub spec: PolicySpec,
+    /// The entry's `ablation`, parsed (`None`: not an ablation).
+    pub ablation: Option<Ablation>,
     config: Config,
     decider: Decider,
 }
@@ -197,27 +199,33 @@ pub fn prepare(cfg: &StudyConfig) -> Result<Vec<Prepared>> {
         .map(|p| {
             let set = overrides(p.config.as_deref(), &p.set)?;
             let what = |e: Error| Error::InvalidArgument(format!("policy `{}`: {e}", p.name));
+            let ablation = p
+                .ablation
+                .as_deref()
+                .map(Ablation::parse)
+                .transpose()
+                .map_err(|e| what(Error::InvalidArgument(e)))?;
             let (config, decider) = if p.policy == "random" {
                 let (c, _) =
                     config_and_policy("heuristic-svo", &cfg.study.init, &set).map_err(what)?;
                 (c, Decider::Random)
             } else {
                 match config_and_choice(&p.policy, &cfg.study.init, &set).map_err(what)? {
-                    (c, PolicyChoice::Agent(a)) => {
-                        let ablation = Ablation::parse(p.ablation.as_deref().unwrap_or(""))
-                            .map_err(|e| what(Error::InvalidArgument(e)))?;
-                        (c, Decider::Agent(a.with_ablation(ablation)))
-                    }
+                    (c, PolicyChoice::Agent(a)) => (
+                        c,
+                        Decider::Agent(a.with_ablation(ablation.unwrap_or_default())),
+                    ),
                     (c, PolicyChoice::Builtin(b)) => (c, Decider::Builtin(b)),
                 }
             };
-            if p.ablation.is_some() && !matches!(decider, Decider::Agent(_)) {
+            if ablation.is_some() && !matches!(decider, Decider::Agent(_)) {
                 return Err(what(Error::InvalidArgument(
                     "`ablation` applies to agent blobs only".into(),
                 )));
             }
             Ok(Prepared {
                 spec: p.clone(),
+                ablation,
                 config,
                 decider,
             })
@@ -333,7 +341,7 @@ pub struct StudyResult {
     /// Whether each is a learned agent (a blob).
     pub learned: Vec<bool>,
     /// The ablation each runs with (`None`: the full agent, or a rule).
-    pub ablations: Vec<Option<String>>,
+    pub ablations: Vec<Option<Ablation>>,
     /// Index of the agent the targets are checked for.
     pub agent: Option<usize>,
     /// Index of the baseline of the targets.
@@ -581,7 +589,7 @@ pub fn run(cfg: &StudyConfig, jobs: usize, progress: bool) -> Result<StudyResult
             .iter()
             .map(|p| matches!(p.decider, Decider::Agent(_)))
             .collect(),
-        ablations: cfg.policy.iter().map(|p| p.ablation.clone()).collect(),
+        ablations: policies.iter().map(|p| p.ablation).collect(),
         agent: index(&cfg.study.agent),
         reference: index(&cfg.study.reference),
         init: cfg.study.init.clone(),

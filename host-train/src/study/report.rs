@@ -120,10 +120,7 @@ fn summary(r: &StudyResult) -> String {
     // a learned head that never varies is a finding, not a detail; a head
     // an ablation removed is constant by construction and is named as such
     for (p, name) in r.policies.iter().enumerate().filter(|(p, _)| r.learned[*p]) {
-        let kept = r.ablations[p]
-            .as_deref()
-            .and_then(|a| crate::ablation::Ablation::parse(a).ok())
-            .unwrap_or_default();
+        let kept = r.ablations[p].unwrap_or_default();
         let mut u = super::ActionUsage::default();
         for q in r.sequences_run() {
             u.add(&q.runs[p].usage);
@@ -357,7 +354,7 @@ fn ablations(r: &StudyResult, a: usize) -> String {
         s += &format!(
             "| {} | {} | {cp} vs {ca} | {ate} | {} vs {} | {} |\n",
             r.policies[p],
-            r.ablations[p].as_deref().unwrap_or_default(),
+            r.ablations[p].map(|x| x.label()).unwrap_or_default(),
             keyframes(r, p),
             keyframes(r, a),
             if worse { "yes" } else { "**no**" }

@@ -307,7 +307,10 @@ fn study_end_to_end_on_a_tiny_subset() {
         r.learned,
         [false, false, false, false, false, false, true, true]
     );
-    assert_eq!(r.ablations[7].as_deref(), Some("no-grid"));
+    assert_eq!(
+        r.ablations[7].map(|a| a.label()).as_deref(),
+        Some("no-grid")
+    );
     assert!(r.ablations[..7].iter().all(Option::is_none));
     // the ablation without the grid action keeps the configured cell, and
     // its row says whether it is worse than the full agent, recomputed here
