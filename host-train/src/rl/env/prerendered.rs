@@ -237,36 +237,47 @@ mod tests {
         assert_ne!(names(&a), names(&c));
     }
 
+    /// A trainer of 3 envs over a pool of 2 sequences, one replaced per
+    /// iteration.
+    #[cfg(feature = "train")]
+    fn pool_trainer() -> (
+        Arc<PrerenderedPool>,
+        crate::rl::learn::ppo::Trainer<crate::rl::env::vo_env::VoEnv>,
+    ) {
+        use crate::rl::env::vo_env::{Source, VoEnv, VoEnvConfig};
+        use crate::rl::learn::ppo::{PpoConfig, Trainer};
+        use burn::tensor::Device;
+        let pool = Arc::new(PrerenderedPool::new(episodes(12), 2, 1, 4).unwrap());
+        let envs: Vec<VoEnv> = (0..3)
+            .map(|i| {
+                VoEnv::from_source(
+                    Source::Prerendered(pool.clone()),
+                    VoEnvConfig::default(),
+                    vo_core::Config::default(),
+                    i,
+                )
+            })
+            .collect();
+        let config = PpoConfig {
+            n_envs: 3,
+            n_steps: 10,
+            epochs: 1,
+            minibatch_size: 16,
+            iterations: 4,
+            seed: 9,
+            ..PpoConfig::default()
+        };
+        let trainer = Trainer::new(config, envs, Device::flex().autodiff());
+        (pool, trainer)
+    }
+
     /// Two trainers over pool envs (a refresh every iteration) collect the
     /// same rollouts: the pool changes only between rollouts.
     #[cfg(feature = "train")]
     #[test]
     fn training_over_a_pool_is_deterministic_and_refreshes_between_iterations() {
-        use crate::rl::env::vo_env::{Source, VoEnv, VoEnvConfig};
-        use crate::rl::learn::ppo::{PpoConfig, Trainer};
-        use burn::tensor::Device;
         let run = || {
-            let pool = Arc::new(PrerenderedPool::new(episodes(12), 2, 1, 4).unwrap());
-            let envs: Vec<VoEnv> = (0..3)
-                .map(|i| {
-                    VoEnv::from_source(
-                        Source::Prerendered(pool.clone()),
-                        VoEnvConfig::default(),
-                        vo_core::Config::default(),
-                        i,
-                    )
-                })
-                .collect();
-            let config = PpoConfig {
-                n_envs: 3,
-                n_steps: 10,
-                epochs: 1,
-                minibatch_size: 16,
-                iterations: 2,
-                seed: 9,
-                ..PpoConfig::default()
-            };
-            let mut trainer = Trainer::new(config, envs, Device::flex().autodiff());
+            let (pool, mut trainer) = pool_trainer();
             let first = pool.state.lock().unwrap().generations.clone();
             let stats: Vec<_> = (0..2).map(|_| trainer.iterate()).collect();
             let last = pool.state.lock().unwrap().generations.clone();
@@ -282,10 +293,31 @@ mod tests {
             (first, last, stats.iter().map(key).collect::<Vec<_>>())
         };
         let (a, b) = (run(), run());
-        assert_eq!(a.0, [0, 0], "ready before the first episodes");
+        assert!(a.0.is_empty(), "nothing rendered before the first rollout");
         assert_eq!(a.1, [1, 0], "one replacement before iteration 1");
         assert_eq!(a.2, b.2);
         assert!(a.2.iter().all(|k| k.0.is_finite()));
+    }
+
+    /// A resumed trainer fills its pool once, for the iteration it resumes
+    /// at: not for iteration 0 first (a whole pool rendered for nothing and
+    /// held beside the right one).
+    #[cfg(feature = "train")]
+    #[test]
+    fn a_resumed_trainer_renders_its_pool_once_for_the_resumed_iteration() {
+        let (_, mut first) = pool_trainer();
+        for _ in 0..3 {
+            first.iterate();
+        }
+        let state = first.state().unwrap();
+        let (pool, mut resumed) = pool_trainer();
+        resumed.restore(state).unwrap();
+        assert!(pool.state.lock().unwrap().slots.is_empty());
+        let stats = resumed.iterate();
+        let st = pool.state.lock().unwrap();
+        assert_eq!(st.iteration, Some(3));
+        assert_eq!(st.generations, [2, 1], "the pool of iteration 3");
+        assert!(stats.mean_reward.is_finite());
     }
 
     #[test]

@@ -207,6 +207,8 @@ pub struct Trainer<E: Env> {
     norm: RunningNorm,
     rng: Rng,
     envs: Vec<E>,
+    /// Each env's current observation (empty until the first rollout starts
+    /// the episodes).
     observations: Vec<Observation>,
     episode_return: Vec<f32>,
     episode_length: Vec<usize>,
@@ -224,7 +226,7 @@ impl<E: Env> Trainer<E> {
     pub fn new(mut config: PpoConfig, envs: Vec<E>, device: Device) -> Trainer<E> {
         config.n_envs = envs.len();
         let model = ActorCritic::new(config.model, config.seed, &device);
-        let mut t = Trainer {
+        Trainer {
             optim: AdamConfig::new().init(),
             model,
             norm: RunningNorm::default(),
@@ -240,17 +242,7 @@ impl<E: Env> Trainer<E> {
             device,
             iteration: 0,
             env_steps: 0,
-        };
-        // the first episodes start here: shared sources get ready first
-        t.observations = t
-            .envs
-            .iter_mut()
-            .map(|e| {
-                e.begin_iteration(0);
-                e.reset()
-            })
-            .collect();
-        t
+        }
     }
 
     /// Hyper-parameters.

@@ -198,6 +198,14 @@ impl<E: Env> Trainer<E> {
             env.begin_iteration(iteration);
         }
         stats.time_prepare_s = t_prepare.elapsed().as_secs_f32();
+        if self.observations.len() != n {
+            // The first episodes start at the first rollout, not when the
+            // trainer is made: a resumed run draws them from the sources
+            // of the iteration it resumes at, and a pre-rendered pool is
+            // rendered once for it, not for iteration 0 and then again
+            // (twice the render time, and twice the pool's memory held).
+            self.observations = self.envs.iter_mut().map(|e| e.reset()).collect();
+        }
         let mut actor = self.rollout_actor();
         let expert = self.imitating();
         let mut done_steps = 0;
